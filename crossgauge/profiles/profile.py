@@ -1,0 +1,103 @@
+"""The one in-memory cross-section type shared by wheels, rails and crossing slices.
+
+Coordinates (crossgauge convention, converted once at the reader boundary):
+
+* ``kind == "rail"``: ``y`` lateral (mm), ``z`` vertical, positive UP (mm).
+* ``kind == "wheel"``: ``y`` is the wheel lateral coordinate S (mm, 0 at the taping line,
+  field side positive, flange toward negative S) and ``z`` is the height F(S) (mm, positive
+  towards the flange tip, i.e. downward in the track frame), as EN 13715 defines S1002.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+_KINDS = ("wheel", "rail")
+
+
+@dataclass(frozen=True)
+class Profile:
+    """A polyline cross-section.
+
+    Attributes:
+        name: short label (file stem or profile name).
+        y: (n,) float array, lateral coordinate in mm (S for wheels).
+        z: (n,) float array, vertical coordinate in mm (z up for rails, F for wheels).
+        kind: "wheel" or "rail".
+        source: where it came from (file path or "analytic ...").
+
+    The points are in order along the curve. Readers orient them so that ``y[0] <= y[-1]``;
+    ``y`` need not be monotone (vertical faces, folded-back flange faces).
+    """
+
+    name: str
+    y: np.ndarray
+    z: np.ndarray
+    kind: str = "rail"
+    source: str = ""
+
+    def __post_init__(self) -> None:
+        y = np.asarray(self.y, dtype=float).reshape(-1)
+        z = np.asarray(self.z, dtype=float).reshape(-1)
+        if y.shape != z.shape:
+            raise ValueError(f"Profile {self.name!r}: y has {y.size} points, z has {z.size}")
+        if y.size < 2:
+            raise ValueError(f"Profile {self.name!r}: needs at least 2 points, got {y.size}")
+        if not (np.all(np.isfinite(y)) and np.all(np.isfinite(z))):
+            raise ValueError(f"Profile {self.name!r}: non-finite coordinates")
+        if self.kind not in _KINDS:
+            raise ValueError(f"Profile {self.name!r}: kind must be one of {_KINDS}, got {self.kind!r}")
+        # Frozen dataclass: bypass __setattr__ once, and make the arrays read-only so the
+        # profile really is immutable (it is shared between slices and caches).
+        y.setflags(write=False)
+        z.setflags(write=False)
+        object.__setattr__(self, "y", y)
+        object.__setattr__(self, "z", z)
+
+    @property
+    def n(self) -> int:
+        """Number of points."""
+        return int(self.y.size)
+
+    def arc_length(self) -> np.ndarray:
+        """(n,) cumulative arc length along the polyline in mm, starting at 0."""
+        d = np.hypot(np.diff(self.y), np.diff(self.z))
+        return np.concatenate(([0.0], np.cumsum(d)))
+
+    def resampled(self, step: float) -> "Profile":
+        """Resample at (about) ``step`` mm of arc length, keeping both end points.
+
+        Arc length rather than y is used so vertical faces keep their points.
+        Returns a new Profile with ceil(L/step)+1 points, evenly spaced in arc length.
+        """
+        if not step > 0:
+            raise ValueError(f"resampled: step must be > 0 mm, got {step}")
+        s = self.arc_length()
+        # Drop repeated points: they make the arc-length abscissa non-increasing.
+        keep = np.concatenate(([True], np.diff(s) > 0))
+        s, y, z = s[keep], self.y[keep], self.z[keep]
+        m = max(int(np.ceil(s[-1] / step)), 1) + 1
+        t = np.linspace(0.0, s[-1], m)
+        return Profile(self.name, np.interp(t, s, y), np.interp(t, s, z), self.kind, self.source)
+
+    def height(self, y) -> np.ndarray:
+        """z at lateral position(s) ``y`` (mm) by linear interpolation; NaN outside the range.
+
+        Only the single-valued part is used: walking along the curve, a point is kept when
+        its y exceeds every y before it, so a folded-back stretch (overhang) is skipped and
+        the first pass over a given y wins.
+        """
+        yq = np.asarray(y, dtype=float)
+        run_max = np.maximum.accumulate(self.y)
+        keep = np.concatenate(([True], self.y[1:] > run_max[:-1]))
+        yy, zz = self.y[keep], self.z[keep]
+        out = np.interp(yq, yy, zz)
+        out = np.where((yq < yy[0]) | (yq > yy[-1]), np.nan, out)
+        return out if out.ndim else float(out)
+
+    @property
+    def y_range(self) -> tuple[float, float]:
+        """(min y, max y) in mm."""
+        return float(self.y.min()), float(self.y.max())
