@@ -1,0 +1,209 @@
+"""Wheel profiles: analytic S1002 (EN 13715), a stand-in for the paper's "HIT" wheel, a resolver.
+
+Wheel coordinates (EN 13715): S lateral in mm, 0 at the taping line, field side positive,
+flange back at S = -70; F(S) height in mm, positive towards the flange tip.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ProfileFormatError
+from .profile import Profile
+
+__all__ = ["s1002", "s1002_profile", "hit_standin", "HIT_STANDIN", "wheel_profile",
+           "S_MIN", "S_MAX", "SECTION_BOUNDS"]
+
+S_MIN, S_MAX = -70.0, 60.0
+
+# Section limits, from the field side (S = 60) to the flange back (S = -70).
+SECTION_BOUNDS = (60.0, 32.15796, -26.0, -35.0, -38.426669071, -39.764473993,
+                  -49.662510381, -62.764705882, -70.0)
+
+# Section A: outer chamfer 1:15.
+_AA, _BA = 1.364323640, 0.066666667
+# Section B, the tread polynomial: AB - BB S + CB S^2 - DB S^3 + ... + IB S^8 (alternating).
+_B = (0.0, -3.358537058e-2, 1.565681624e-3, -2.810427944e-5, 5.844240864e-8,
+      -1.562379023e-8, 5.309217349e-15, -5.957839843e-12, 2.646656573e-13)
+# Section C, the throat polynomial: -AC - BC S - ... - HC S^7 (all negative).
+_C = tuple(-c for c in (4.320221063e3, 1.038384026e3, 1.065501873e2, 6.051367875,
+                        2.054332446e-1, 4.169739389e-3, 4.687195829e-5, 2.252755540e-7))
+_AD, _BD, _CD = 16.446, 13.0, 26.210665
+_AE, _BE = 93.576667419, 2.747477419
+_AF, _BF, _CF = 8.834924130, 20.0, 58.558326413
+_AG, _BG, _CG = 16.0, 12.0, 55.0
+_AH, _BH, _CH = 9.519259302, 20.5, 49.5
+
+
+def _poly(coefs, s):
+    # Horner in S; coefs[k] multiplies S**k.
+    out = np.zeros_like(s)
+    for c in reversed(coefs):
+        out = out * s + c
+    return out
+
+
+def _arc(a, b, c, s, sign):
+    # Clip tiny negative radicands at the arc ends (rounding of the published limits).
+    return a + sign * np.sqrt(np.maximum(b * b - (s + c) ** 2, 0.0))
+
+
+def s1002(s):
+    """S1002 height F(S) in mm at lateral position(s) S in mm (scalar or array, vectorised).
+
+    Defined for -70 <= S <= 60 by the EN 13715 sections A-H (REFERENCE.md section 2);
+    NaN outside. A join point belongs to the section on its field side (A at 32.15796,
+    B at -26, ...); this matters only at the two polynomial joins (-26, -35), which jump
+    by up to 1.2e-4 mm (inherent in the published coefficients).
+    """
+    S = np.asarray(s, dtype=float)
+    b = SECTION_BOUNDS
+    conds = [
+        (S <= b[0]) & (S >= b[1]),
+        (S < b[1]) & (S >= b[2]),
+        (S < b[2]) & (S >= b[3]),
+        (S < b[3]) & (S >= b[4]),
+        (S < b[4]) & (S >= b[5]),
+        (S < b[5]) & (S >= b[6]),
+        (S < b[6]) & (S >= b[7]),
+        (S < b[7]) & (S >= b[8]),
+    ]
+    vals = [
+        _AA - _BA * S,
+        _poly(_B, S),
+        _poly(_C, S),
+        _arc(_AD, _BD, _CD, S, -1.0),
+        -_AE - _BE * S,
+        _arc(_AF, _BF, _CF, S, +1.0),
+        _arc(_AG, _BG, _CG, S, +1.0),
+        _arc(_AH, _BH, _CH, S, +1.0),
+    ]
+    out = np.select(conds, vals, default=np.nan)
+    return out if out.ndim else float(out)
+
+
+def _grid(step_mm: float) -> np.ndarray:
+    if not step_mm > 0:
+        raise ValueError(f"step_mm must be > 0, got {step_mm}")
+    n = int(round((S_MAX - S_MIN) / step_mm))
+    return np.linspace(S_MIN, S_MAX, n + 1)
+
+
+def s1002_profile(step_mm: float = 0.1) -> Profile:
+    """S1002 sampled over S in [-70, 60] mm at ``step_mm`` (rounded to fit): (n,) S and F arrays."""
+    s = _grid(step_mm)
+    return Profile("S1002", s, s1002(s), "wheel", "analytic S1002 (EN 13715)")
+
+
+# ---------------------------------------------------------------- HIT stand-in
+
+#: Hollow depth (mm) of the stand-in's tread, at its centre.
+HIT_HOLLOW_DEPTH_MM = 1.8
+#: Centre of the hollow (mm of S), a little field-side of the taping line, where wear
+#: on tangent track concentrates.
+HIT_HOLLOW_CENTRE_MM = 5.0
+#: Half-width of the hollow (mm): it fades to 0 at S = centre -/+ this.
+HIT_HOLLOW_HALF_WIDTH_MM = 30.0
+#: Flange thinning (mm): the flange face is moved toward the flange back by this much.
+HIT_FLANGE_THINNING_MM = 2.0
+# The thinning is full on the flange face between these S and fades to 0 at the throat
+# (-26) and at the flange tip (-55), so the flange back and the tread are untouched.
+_THIN_FACE = (-49.0, -38.0)
+_THIN_ENDS = (-55.0, -26.0)
+#: Added field-side drop: a false-flange-like slope of 1:40 beyond the hollow, typical of
+#: hollow-worn wheels.
+_FIELD_DROP_SLOPE = 1.0 / 40.0
+
+
+def _hollow(s: np.ndarray) -> np.ndarray:
+    # Raised-cosine dip: smooth (C1) at its ends, so no spurious kinks in contact geometry.
+    u = (s - HIT_HOLLOW_CENTRE_MM) / HIT_HOLLOW_HALF_WIDTH_MM
+    return np.where(np.abs(u) < 1.0, 0.5 * HIT_HOLLOW_DEPTH_MM * (1.0 + np.cos(np.pi * u)), 0.0)
+
+
+def _smoothstep(t):
+    t = np.clip(t, 0.0, 1.0)
+    return t * t * (3.0 - 2.0 * t)
+
+
+def _thin_shift(s: np.ndarray) -> np.ndarray:
+    # d(S) >= 0; S -> S + d(S) stays monotone (|d'| < 1), so the profile stays a graph.
+    up = _smoothstep((s - _THIN_ENDS[0]) / (_THIN_FACE[0] - _THIN_ENDS[0]))
+    down = _smoothstep((_THIN_ENDS[1] - s) / (_THIN_ENDS[1] - _THIN_FACE[1]))
+    return HIT_FLANGE_THINNING_MM * np.minimum(up, down)
+
+
+def hit_standin_height(s):
+    """F(S) in mm of the HIT stand-in at S in mm (vectorised; NaN outside [-70, 60]).
+
+    Definition (an S1002 worn into a hollow tread with a thinner flange):
+      F_hit(S) = F_s1002(S + d(S)) - h(S) - g(S) + h(0)
+    where
+      * h is a raised-cosine hollow of depth 1.8 mm centred at S = 5 mm, half-width
+        30 mm (zero outside -25 ... 35 mm). Subtracting it lowers the tread (material
+        worn away);
+      * d(S) >= 0 moves the flange face toward the flange back by 2.0 mm between
+        S = -49 and -38, fading (smoothstep) to 0 at the throat (S = -26) and at the flange
+        tip (S = -55), so the flange back and the tread are untouched: the flange gets
+        thinner, as a worn flange does (see the test for the thickness);
+      * g(S) = (S - 35)/40 for S > 35 (else 0) adds a 1:40 field-side drop (the outer
+        side of a hollow, the "false flange" shoulder stays below the tread);
+      * + h(0) re-zeros the profile at the taping line, F_hit(0) = 0.
+    The flange height above the taping line grows by ~h(0) (about 1.7 mm), as on real
+    hollow-worn wheels.
+    """
+    S = np.asarray(s, dtype=float)
+    inside = (S >= S_MIN) & (S <= S_MAX)
+    sh = np.clip(S + _thin_shift(S), S_MIN, S_MAX)  # clip guards rounding at the ends
+    g = np.where(S > 35.0, (S - 35.0) * _FIELD_DROP_SLOPE, 0.0)
+    f = s1002(sh) - _hollow(S) - g + float(_hollow(np.array(0.0)))
+    out = np.where(inside, f, np.nan)
+    return out if out.ndim else float(out)
+
+
+def hit_standin(step_mm: float = 0.1) -> Profile:
+    """Stand-in for the paper's unpublished "HIT" wheel: a hollow-worn, thin-flange S1002.
+
+    Returns a wheel Profile over S in [-70, 60] mm (see ``hit_standin_height`` for the
+    formula). Why it is a fair stand-in: the paper uses HIT as a second wheel with
+    clearly different contact geometry from new S1002. A hollow tread (1.8 mm deep)
+    turns the rolling-radius difference curve and the contact-point positions around
+    (two-point/conformal tread contact, a false flange on the field side), which is the
+    kind of difference that matters at a crossing nose: a hollow wheel lands on the nose
+    later and hits the wing rail harder. The thinner flange (-2 mm at 10 mm height) shifts
+    the flange contact. It is defined in code, so the tool works without external data,
+    and it is NOT the real HIT profile; results with it are indicative only.
+    """
+    s = _grid(step_mm)
+    return Profile("HIT-standin", s, hit_standin_height(s), "wheel",
+                   "analytic stand-in for HIT: S1002 with 1.8 mm hollow tread, flange -2 mm")
+
+
+#: Ready-made stand-in profile at 0.1 mm spacing.
+HIT_STANDIN = hit_standin()
+
+_NAMES = {
+    "s1002": s1002_profile,
+    "hit-standin": hit_standin,
+    "hit_standin": hit_standin,
+    "hit": hit_standin,
+}
+
+
+def wheel_profile(name_or_path) -> Profile:
+    """A wheel Profile by name ("S1002", "HIT-standin"; case-insensitive) or from a file.
+
+    A path (any supported suffix, see ``readers.read_profile``) is read as a wheel.
+    Unknown names raise ProfileFormatError.
+    """
+    if isinstance(name_or_path, str) and name_or_path.strip().lower() in _NAMES:
+        return _NAMES[name_or_path.strip().lower()]()
+    p = Path(name_or_path)
+    if p.suffix:
+        from .readers import read_profile  # local: readers import nothing from here, keep it lazy anyway
+        return read_profile(p, kind="wheel")
+    raise ProfileFormatError(
+        f"unknown wheel profile {str(name_or_path)!r}; use S1002, HIT-standin, or a profile "
+        f"file path (.prw .whl .csv ...)")
