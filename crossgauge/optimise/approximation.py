@@ -1,0 +1,267 @@
+"""Mid-range approximations for the Multipoint Approximation Method (MAM).
+
+Every response (the objective and each constraint) is approximated inside the current
+box by one of a small family of *intrinsically linear* forms: forms that become linear
+in their coefficients after a fixed transformation of the variables and/or the response,
+so that each one is fitted by ordinary weighted linear least squares.
+
+Variables. The optimiser works in scaled variables ``u`` in [0, 1]^n (``u = (x - lb) /
+(ub - lb)``). Two kinds of derived variables feed the forms:
+
+* local ``t = (u - centre) / size``: the position inside the box, about [-0.5, 0.5];
+  used by the linear, exponential, inverse and quadratic forms (good conditioning).
+* positive ``p = alpha + gamma * u``: if every lower bound of variable i is > 0 then
+  ``p_i = x_i / ub_i`` (the physical variable, rescaled: the multiplicative and
+  reciprocal forms keep their physical meaning, e.g. a stress 6M/(b h^2) is exactly
+  multiplicative), otherwise the shifted ``p_i = 1 + u_i`` in [1, 2]. Used by the
+  multiplicative and reciprocal-variable forms, which need p > 0.
+
+Responses. Forms that transform the response (log for multiplicative/exponential,
+reciprocal for inverse) need y > 0: when some fitted y <= 0 the response is shifted,
+``y' = y + s`` with ``s = -min(y) + max(ptp(y), 1e-8 (1 + |min y|))`` so y' lies in
+[ptp, 2 ptp]; the model returns ``y' - s``.
+
+The forms (coefficients a_0..a_n; ``n + 1`` of them, the quadratic ``(n+1)(n+2)/2``):
+
+=============  ==========================================  ==========================
+name           model                                        linear after
+=============  ==========================================  ==========================
+linear         a0 + sum a_i t_i                             --
+reciprocal     a0 + sum a_i / p_i                           variables 1/p
+multiplicative a0 * prod p_i ** a_i                          log y, log p
+exponential    exp(a0 + sum a_i t_i)                        log y
+inverse        1 / (a0 + sum a_i t_i)                       1 / y
+quadratic      a0 + sum a_i t_i + sum_{i<=j} a_ij t_i t_j   -- (only if enough points)
+=============  ==========================================  ==========================
+
+Fitting. Weighted least squares in the transformed space. The point weights ``w`` come
+from the optimiser (points near the current best and feasible points weigh more). For a
+transformed response ``z = T(y)`` each weight is multiplied by ``(dy/dz)^2`` (``y'^2`` for
+log, ``y'^4`` for reciprocal): to first order this makes the transformed fit minimise the
+weighted squared error of *y*, not of *T(y)*, so the forms are compared on equal terms.
+
+Form selection: by the **weighted leave-one-out cross-validation error** (PRESS) in the
+original response units, ``sqrt(sum w_i (y_i - yhat_(-i))^2 / sum w_i)``, where
+``yhat_(-i)`` is the prediction at point i of the form fitted without point i (computed
+exactly from the hat matrix, no refits: ``z_i - e_i / (1 - h_ii)``, back-transformed). A
+form is only a candidate if there are at least ``ncoef + 1`` points and its design matrix
+has full rank; ties go to the earlier (simpler) form in the table. If no form can be
+cross-validated (too few points), the linear form is used with its plain weighted
+residual as its error (minimum-norm solution if under-determined).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["FORMS", "Approximation", "fit_response", "positive_map"]
+
+#: Names of the available forms, in the tie-breaking order (simplest first).
+FORMS = ("linear", "reciprocal", "multiplicative", "exponential", "inverse", "quadratic")
+
+# (variable kind, response transform) of each form
+_SPEC = {
+    "linear": ("local", "identity"),
+    "reciprocal": ("recip_pos", "identity"),
+    "multiplicative": ("log_pos", "log"),
+    "exponential": ("local", "log"),
+    "inverse": ("local", "recip"),
+    "quadratic": ("quad", "identity"),
+}
+
+
+def positive_map(lb: np.ndarray, ub: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Affine map ``p = alpha + gamma * u`` to strictly positive variables.
+
+    lb, ub: shape (n,), physical bounds. Returns (alpha, gamma), each shape (n,).
+    Where lb_i > 0, p_i = x_i / ub_i (physical ratio); otherwise p_i = 1 + u_i.
+    """
+    lb = np.asarray(lb, float)
+    ub = np.asarray(ub, float)
+    phys = lb > 0
+    alpha = np.where(phys, lb / np.where(phys, ub, 1.0), 1.0)
+    gamma = np.where(phys, (ub - lb) / np.where(phys, ub, 1.0), 1.0)
+    return alpha, gamma
+
+
+def _n_coef(form: str, n: int) -> int:
+    return (n + 1) * (n + 2) // 2 if form == "quadratic" else n + 1
+
+
+@dataclass(frozen=True)
+class Approximation:
+    """One fitted mid-range approximation of one response.
+
+    Attributes: ``form`` (name from :data:`FORMS`), ``coef`` (shape (ncoef,)), ``shift``
+    (response shift s, response units), ``error`` (selection error, response units:
+    weighted LOO-CV RMS, or plain weighted residual RMS if ``cv`` is False), ``cv``,
+    and the variable maps ``centre``, ``size`` (box, scaled units, shape (n,)),
+    ``alpha``, ``gamma`` (positive-variable map, shape (n,)).
+    """
+
+    form: str
+    coef: np.ndarray
+    shift: float
+    error: float
+    cv: bool
+    centre: np.ndarray
+    size: np.ndarray
+    alpha: np.ndarray
+    gamma: np.ndarray
+
+    # --- basis -----------------------------------------------------------------------
+    def _phi(self, u: np.ndarray) -> np.ndarray:
+        """Basis row(s) without the constant; u shape (n,) or (m, n)."""
+        return _basis(_SPEC[self.form][0], u, self.centre, self.size, self.alpha, self.gamma)
+
+    def __call__(self, u: np.ndarray) -> float:
+        """Model value at one scaled point u, shape (n,); response units."""
+        z = self.coef[0] + self._phi(np.asarray(u, float)) @ self.coef[1:]
+        return float(_back(_SPEC[self.form][1], z, self.shift))
+
+    def grad(self, u: np.ndarray) -> np.ndarray:
+        """Gradient d model / d u at one scaled point u; shape (n,)."""
+        u = np.asarray(u, float)
+        kind, resp = _SPEC[self.form]
+        a = self.coef[1:]
+        n = u.size
+        if kind == "local":
+            dz = a / self.size
+        elif kind == "log_pos":
+            p = self.alpha + self.gamma * u
+            dz = a * self.gamma / p
+        elif kind == "recip_pos":
+            p = self.alpha + self.gamma * u
+            dz = -a * self.gamma / p**2
+        else:  # quad
+            t = (u - self.centre) / self.size
+            dz = a[:n].copy()
+            k = n
+            for i in range(n):
+                for j in range(i, n):
+                    c = a[k]
+                    dz[i] += c * t[j]
+                    dz[j] += c * t[i]
+                    k += 1
+            dz = dz / self.size
+        z = self.coef[0] + self._phi(u) @ a
+        if resp == "identity":
+            dy = 1.0
+        elif resp == "log":
+            dy = np.exp(min(z, 700.0))
+        else:
+            dy = -1.0 / _safe_z(z) ** 2
+        return dy * dz
+
+
+def _basis(kind, u, centre, size, alpha, gamma):
+    if kind == "local":
+        return (u - centre) / size
+    if kind == "log_pos":
+        return np.log(alpha + gamma * u)
+    if kind == "recip_pos":
+        return 1.0 / (alpha + gamma * u)
+    t = (u - centre) / size
+    t2 = np.atleast_2d(t)
+    n = t2.shape[1]
+    iu, ju = np.triu_indices(n)
+    out = np.hstack([t2, t2[:, iu] * t2[:, ju]])
+    return out[0] if t.ndim == 1 else out
+
+
+def _safe_z(z):
+    # keep the inverse form finite if the sub-problem solver probes where a0 + a.t -> 0
+    z = np.asarray(z, float)
+    return np.where(np.abs(z) < 1e-12, np.where(z < 0, -1e-12, 1e-12), z)
+
+
+def _back(resp: str, z, shift: float):
+    if resp == "identity":
+        return z
+    if resp == "log":
+        return np.exp(np.minimum(z, 700.0)) - shift
+    return 1.0 / _safe_z(z) - shift
+
+
+def _shift_for(y: np.ndarray) -> float:
+    lo = float(np.min(y))
+    if lo > 0:
+        return 0.0
+    return -lo + max(float(np.ptp(y)), 1e-8 * (1.0 + abs(lo)))
+
+
+def fit_response(
+    u: np.ndarray,
+    y: np.ndarray,
+    w: np.ndarray,
+    centre: np.ndarray,
+    size: np.ndarray,
+    alpha: np.ndarray,
+    gamma: np.ndarray,
+    forms: tuple[str, ...] = FORMS,
+) -> Approximation:
+    """Fit every candidate form to one response and return the best one.
+
+    u: shape (m, n), scaled points; y: shape (m,), response values (finite); w: shape
+    (m,), non-negative point weights; centre, size: shape (n,), the box (scaled units,
+    size > 0); alpha, gamma: shape (n,), from :func:`positive_map`. ``forms``: names
+    to try, in tie-breaking order. Returns the :class:`Approximation` with the
+    smallest weighted LOO-CV error (see the module docstring).
+    """
+    u = np.asarray(u, float)
+    y = np.asarray(y, float)
+    w = np.asarray(w, float)
+    m, n = u.shape
+    wsum = float(np.sum(w))
+    best: Approximation | None = None
+    for form in forms:
+        ncoef = _n_coef(form, n)
+        if m < ncoef + 1:
+            continue
+        kind, resp = _SPEC[form]
+        shift = 0.0 if resp == "identity" else _shift_for(y)
+        yp = y + shift
+        if resp == "identity":
+            z, dydz2 = y, np.ones(m)
+        elif resp == "log":
+            z, dydz2 = np.log(yp), yp**2
+        else:
+            z, dydz2 = 1.0 / yp, yp**4
+        phi = _basis(kind, u, centre, size, alpha, gamma)
+        X = np.hstack([np.ones((m, 1)), phi])
+        if not np.all(np.isfinite(X)):
+            continue
+        we = w * dydz2
+        # normalise weights so their scale (y'^4 can be huge or tiny) does not matter
+        we = we / np.max(we)
+        sw = np.sqrt(we)
+        A = X * sw[:, None]
+        b = z * sw
+        q, r = np.linalg.qr(A)
+        diag = np.abs(np.diag(r))
+        if diag.min() <= 1e-10 * max(diag.max(), 1e-300):
+            continue  # rank deficient: this form cannot be identified from these points
+        coef = np.linalg.solve(r, q.T @ b)
+        h = np.sum(q**2, axis=1)
+        if np.max(h) > 1 - 1e-9:
+            continue  # a point fitted exactly: its LOO residual is undefined
+        # LOO residuals in the weighted transformed space, mapped back to z units
+        e = (b - A @ coef) / (1.0 - h)
+        z_loo = z - e / np.where(sw > 0, sw, 1.0)
+        with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+            y_loo = _back(resp, z_loo, shift)
+        if not np.all(np.isfinite(y_loo)):
+            continue
+        err = float(np.sqrt(np.sum(w * (y - y_loo) ** 2) / wsum))
+        if best is None or err < best.error * (1 - 1e-12):
+            best = Approximation(form, coef, shift, err, True, centre, size, alpha, gamma)
+    if best is not None:
+        return best
+    # too few points for cross-validation: linear, plain residual, minimum-norm
+    X = np.hstack([np.ones((m, 1)), _basis("local", u, centre, size, alpha, gamma)])
+    sw = np.sqrt(w / np.max(w))
+    coef, *_ = np.linalg.lstsq(X * sw[:, None], y * sw, rcond=None)
+    err = float(np.sqrt(np.sum(w * (y - X @ coef) ** 2) / wsum))
+    return Approximation("linear", coef, 0.0, err, False, centre, size, alpha, gamma)

@@ -1,0 +1,591 @@
+"""The Multipoint Approximation Method (MAM) of Toropov and co-workers.
+
+A sequence of approximate sub-problems, each in a box-shaped sub-region (the "move
+limits") of the scaled design space ``u in [0, 1]^n`` (``u = (x - lb) / (ub - lb)``):
+
+1. plan of experiments: the points already evaluated inside the box are re-used; new
+   points are added (greedy maximin among seeded random candidates, the RNG seeded by
+   ``(options.seed, iteration)``, so the plan is a deterministic function of the state)
+   until the box holds ``max(n + 2, ceil(plan_factor (n + 1)))`` points and the points
+   span the box (full-rank linear design), at least ``min_new_points`` new ones;
+2. the objective and every constraint are approximated by weighted least squares over
+   intrinsically linear forms, the form chosen per response by weighted leave-one-out
+   cross-validation error (:mod:`crossgauge.optimise.approximation`); point weights
+   favour points near the current best and feasible points;
+3. the approximate sub-problem (minimise f~ subject to g~_j <= 1 inside the box) is
+   solved by scipy SLSQP (or trust-constr) from several starts; if it has no feasible
+   point the maximum approximate constraint is minimised instead;
+4. one true evaluation at its optimum;
+5. move limits: approximation error at the new point > ``quality_bad`` -> shrink by
+   ``shrink_bad``; otherwise if the optimum is on a box face that is not a global bound
+   and the best point moved -> move (centre on the best point) and enlarge by
+   ``enlarge`` if the error is <= ``quality_good`` or keep the size; otherwise (inside,
+   or no improvement) -> shrink by ``shrink_inside``. If the last two moves of the centre make an obtuse angle (zig-zag)
+   the size is further multiplied by ``shrink_zigzag``. A failed evaluation at the
+   optimum shrinks the box by ``shrink_bad`` around the best point. The box is always
+   centred on the best point found so far (feasible with the lowest objective, else the
+   least infeasible).
+6. stop when the box size <= ``min_box`` with a not-bad approximation and the optimum
+   inside the box (converged), when the box size <= ``0.01 min_box`` (collapsed; the
+   approximation stays bad, i.e. the responses are noise at this scale), or when
+   ``max_evals`` / ``max_iter`` is spent (``success=False``).
+
+Constraints use the paper's normalised form ``g_j(x) <= 1``.
+
+Evaluations of one plan run concurrently through any :class:`concurrent.futures.Executor`
+(results are consumed in plan order, so the outcome and the history file do not depend on
+the executor). Every evaluation is appended to a JSON-lines history file (if given) as it
+is consumed; ``resume=True`` reads the file, serves those x from a cache (exact float
+match) and replays the deterministic run, so nothing is evaluated twice.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from collections.abc import Callable, Sequence
+from concurrent.futures import Executor
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+
+from crossgauge.errors import CrossgaugeError
+from crossgauge.optimise.approximation import FORMS, Approximation, fit_response, positive_map
+
+__all__ = ["MAMOptions", "MAMResult", "minimize_mam"]
+
+
+@dataclass(frozen=True)
+class MAMOptions:
+    """Every rule of the method and its default. Box sizes are fractions of each
+    variable's range (scaled units, the box side length per variable)."""
+
+    max_evals: int = 300
+    """Budget: total true evaluations (including ones replayed from a history file)."""
+    max_iter: int = 1000
+    """Maximum number of sub-problems (iterations)."""
+    initial_box: float = 0.25
+    """Initial box side, fraction of each variable's range."""
+    max_box: float = 0.5
+    """Largest box side allowed when enlarging, fraction of range."""
+    min_box: float = 1e-3
+    """Stop (converged) when every box side is <= this (fraction of range) and the
+    approximation is not bad and the sub-problem optimum is inside the box."""
+    plan_factor: float = 1.5
+    """Points wanted in the box per iteration: max(n + 2, ceil(plan_factor (n + 1)))."""
+    quadratic_plan_max_n: int = 3
+    """For n <= this (and 'quadratic' in forms), plan enough in-box points to fit the full
+    quadratic form ((n+1)(n+2)/2 + 1): curved valleys need curvature."""
+    min_new_points: int = 0
+    """New plan points per iteration at least (besides the sub-problem optimum)."""
+    max_fit_points: int | None = None
+    """Fit on at most this many in-box points nearest to the best (None: max(8, 4(n+1)))."""
+    forms: tuple[str, ...] = FORMS
+    """Approximation forms tried per response (see approximation.FORMS), tie order."""
+    weight_distance: float = 1.0
+    """Point weight factor (1 + d^2)^(-weight_distance/2), d = distance from the best
+    point in box-side units: nearer points weigh more."""
+    weight_infeasible: float = 2.0
+    """Point weight factor exp(-weight_infeasible * max(0, max_j g_j - 1)): feasible
+    points weigh more."""
+    quality_good: float = 0.05
+    """Approximation error at the new point <= this is 'good' (relative objective error
+    |f~ - f| / max(|f|, ptp f over fit points), absolute error of the g's, the larger)."""
+    quality_bad: float = 0.3
+    """Approximation error > this is 'bad' (box shrinks)."""
+    shrink_bad: float = 0.5
+    """Box size factor after a bad approximation or a failed evaluation."""
+    shrink_inside: float = 0.7
+    """Box size factor when the approximation is not bad and the optimum is inside."""
+    enlarge: float = 1.2
+    """Box size factor when the approximation is good and the optimum is on the boundary
+    (1.0 when only fair)."""
+    shrink_zigzag: float = 0.7
+    """Extra factor when the last two moves of the box centre make an obtuse angle."""
+    boundary_tol: float = 0.01
+    """Optimum within boundary_tol * box side of a box face counts as on the boundary."""
+    feas_tol: float = 1e-3
+    """A point is feasible if max_j g_j <= 1 + feas_tol."""
+    n_starts: int = 3
+    """Starts of the sub-problem solver: best point, box centre, then seeded random."""
+    subproblem_method: str = "SLSQP"
+    """scipy.optimize.minimize method for the sub-problem: 'SLSQP' or 'trust-constr'."""
+    seed: int = 0
+    """Seed of the plan and start RNGs (combined with the iteration number)."""
+
+
+@dataclass
+class MAMResult:
+    """Outcome of :func:`minimize_mam`.
+
+    x: shape (n,), best point (physical units); fun: objective there; constraints:
+    shape (m,), g(x) there (feasible if <= 1); nfev: evaluations in the history (this
+    run's and replayed ones); n_cached: of these, served from the resumed history file;
+    nit: iterations; success, message; history: list of one dict per evaluation with
+    keys eval, iteration, kind ('start' | 'plan' | 'optimum'), x, f, g, status
+    ('ok' | 'failed' | 'nonfinite'), message; box: final box side per variable (scaled).
+    """
+
+    x: np.ndarray
+    fun: float
+    constraints: np.ndarray
+    nfev: int
+    nit: int
+    success: bool
+    message: str
+    history: list = field(default_factory=list)
+    n_cached: int = 0
+    box: np.ndarray | None = None
+
+
+class _ConstraintSet:
+    """Picklable wrapper: a callable returning an array, or a list of scalar callables."""
+
+    def __init__(self, constraints):
+        if constraints is None or (isinstance(constraints, (list, tuple)) and len(constraints) == 0):
+            self.items, self.vector = (), False
+        elif callable(constraints):
+            self.items, self.vector = (constraints,), True
+        elif isinstance(constraints, (list, tuple)) and all(callable(c) for c in constraints):
+            self.items, self.vector = tuple(constraints), False
+        else:
+            raise CrossgaugeError(
+                "constraints must be a callable returning an array of g_j(x) (<= 1) or a list "
+                "of callables; pass e.g. constraints=[g1, g2]"
+            )
+
+    def __call__(self, x):
+        if self.vector:
+            return np.atleast_1d(np.asarray(self.items[0](x), float)).ravel()
+        return np.array([float(c(x)) for c in self.items], float)
+
+
+def _evaluate(fun, cons, x):
+    """One true evaluation (runs in a worker): returns (f, g, status, message)."""
+    try:
+        f = float(fun(x))
+        g = cons(x)
+    except Exception as exc:  # a failed simulation is data, not a crash
+        return None, None, "failed", f"{type(exc).__name__}: {exc}"
+    if not (math.isfinite(f) and np.all(np.isfinite(g))):
+        return (f if math.isfinite(f) else None), None, "nonfinite", f"non-finite f={f!r} or g"
+    return f, [float(v) for v in g], "ok", ""
+
+
+def _check_inputs(x0, bounds):
+    try:
+        if hasattr(bounds, "lb") and hasattr(bounds, "ub"):
+            lb = np.asarray(bounds.lb, float).ravel()
+            ub = np.asarray(bounds.ub, float).ravel()
+        else:
+            b = np.asarray(bounds, float)
+            if b.ndim != 2 or b.shape[1] != 2:
+                raise ValueError
+            lb, ub = b[:, 0].copy(), b[:, 1].copy()
+    except (TypeError, ValueError):
+        raise CrossgaugeError(
+            "bounds must be a sequence of (low, high) pairs, one per variable, or a "
+            "scipy.optimize.Bounds; pass e.g. bounds=[(0, 1), (0, 2)]"
+        ) from None
+    x0 = np.asarray(x0, float).ravel()
+    if x0.size != lb.size:
+        raise CrossgaugeError(
+            f"x0 has {x0.size} values but bounds has {lb.size} pairs; give one (low, high) per variable"
+        )
+    if not (np.all(np.isfinite(lb)) and np.all(np.isfinite(ub))):
+        raise CrossgaugeError("bounds must be finite (MAM scales variables by them); give finite low and high")
+    if np.any(ub <= lb):
+        i = int(np.argmax(ub <= lb))
+        raise CrossgaugeError(f"bounds of variable {i} have high <= low ({lb[i]}, {ub[i]}); give low < high")
+    if np.any(~np.isfinite(x0)) or np.any(x0 < lb) or np.any(x0 > ub):
+        i = int(np.argmax(~np.isfinite(x0) | (x0 < lb) | (x0 > ub)))
+        raise CrossgaugeError(
+            f"x0[{i}] = {x0[i]} is outside its bounds [{lb[i]}, {ub[i]}]; move x0 inside the bounds"
+        )
+    return x0, lb, ub
+
+
+class _Run:
+    """State of one optimisation run (evaluation bookkeeping and the history file)."""
+
+    def __init__(self, fun, cons, lb, ub, opts, executor, history, resume):
+        self.fun, self.cons, self.lb, self.ub, self.opts = fun, cons, lb, ub, opts
+        self.executor = executor
+        self.n = lb.size
+        self.records: list[dict] = []
+        self.U: list[np.ndarray] = []  # scaled points of the records
+        self.cache: dict[tuple, dict] = {}
+        self.n_cached = 0
+        self.m: int | None = None
+        self.file = None
+        if history is not None:
+            path = os.fspath(history)
+            if resume and os.path.exists(path):
+                with open(path, encoding="utf-8") as fh:
+                    lines = fh.read().split("\n")
+                good = []
+                for line in lines:
+                    if not line.strip():
+                        continue
+                    try:
+                        rec = json.loads(line)
+                    except json.JSONDecodeError:
+                        break  # a line cut by the interruption: re-evaluate that point
+                    good.append(line)
+                    self.cache[tuple(rec["x"])] = rec
+                # rewrite without a torn last line so appends stay well-formed
+                with open(path, "w", encoding="utf-8") as fh:
+                    fh.write("".join(g + "\n" for g in good))
+            elif os.path.exists(path) and not resume:
+                raise CrossgaugeError(
+                    f"history file {path} already exists; pass resume=True to continue it or remove it"
+                )
+            self.file = open(path, "a", encoding="utf-8")
+
+    def close(self):
+        if self.file is not None:
+            self.file.close()
+
+    def to_x(self, u):
+        return self.lb + np.asarray(u, float) * (self.ub - self.lb)
+
+    def _record(self, x, res, k, kind, u):
+        f, g, status, msg = res
+        if status == "ok":
+            if self.m is None:
+                self.m = len(g)
+            elif len(g) != self.m:
+                raise CrossgaugeError(
+                    f"constraints returned {len(g)} values at x={list(x)} but {self.m} before; "
+                    "return the same number of g values at every x"
+                )
+        rec = {"eval": len(self.records), "iteration": k, "kind": kind, "x": [float(v) for v in x],
+               "f": f, "g": g, "status": status, "message": msg}
+        self.records.append(rec)
+        self.U.append(np.asarray(u, float))
+        if self.file is not None:
+            self.file.write(json.dumps(rec, allow_nan=False) + "\n")
+            self.file.flush()
+        return rec
+
+    def evaluate(self, us, k, kind):
+        """Evaluate scaled points us (list of (n,) arrays) in order; returns records."""
+        xs = [self.to_x(u) for u in us]
+        out: list = [None] * len(us)
+        todo = []
+        for i, x in enumerate(xs):
+            rec = self.cache.get(tuple(float(v) for v in x))
+            if rec is None:
+                todo.append(i)
+        futures = {}
+        if self.executor is not None and len(todo) > 1:
+            futures = {i: self.executor.submit(_evaluate, self.fun, self.cons, xs[i]) for i in todo}
+        for i, (x, u) in enumerate(zip(xs, us)):
+            key = tuple(float(v) for v in x)
+            if key in self.cache:
+                c = self.cache[key]
+                self.n_cached += 1
+                res = (c["f"], c["g"], c["status"], c["message"])
+                rec = {**c, "eval": len(self.records)}
+                if rec["status"] == "ok" and self.m is None:
+                    self.m = len(rec["g"])
+                self.records.append(rec)
+                self.U.append(np.asarray(u, float))
+                out[i] = rec
+                continue
+            if i in futures:
+                res = futures[i].result()
+            elif self.executor is not None:
+                res = self.executor.submit(_evaluate, self.fun, self.cons, x).result()
+            else:
+                res = _evaluate(self.fun, self.cons, x)
+            out[i] = self._record(x, res, k, kind, u)
+        return out
+
+
+def _maxg(rec):
+    return max(rec["g"]) if rec["g"] else -np.inf
+
+
+def _best_index(run, feas_tol):
+    ok = [i for i, r in enumerate(run.records) if r["status"] == "ok"]
+    if not ok:
+        return None
+    feas = [i for i in ok if _maxg(run.records[i]) <= 1 + feas_tol]
+    if feas:
+        return min(feas, key=lambda i: (run.records[i]["f"], i))
+    return min(ok, key=lambda i: (_maxg(run.records[i]), run.records[i]["f"], i))
+
+
+def _box(centre, size):
+    size = np.minimum(size, 1.0)
+    lo = np.clip(centre - size / 2, 0.0, 1.0 - size)  # shift, not cut, at global bounds
+    return lo, lo + size
+
+
+def _span_ok(pts, lo, size):
+    if len(pts) < pts[0].size + 1:
+        return False
+    t = (np.asarray(pts) - lo) / size
+    X = np.hstack([np.ones((len(pts), 1)), t])
+    s = np.linalg.svd(X, compute_uv=False)
+    return s[-1] > 1e-3 * s[0]
+
+
+def _plan(existing, lo, size, n_new_min, n_want, rng, n_max):
+    """Greedy maximin new points in the box; returns a list of (n,) scaled points."""
+    n = lo.size
+    cand = lo + rng.random((max(64, 40 * n), n)) * size
+    pts = [np.asarray(p) for p in existing]
+    new = []
+    while len(new) < n_max and (len(new) < n_new_min or len(pts) < n_want or not _span_ok(pts, lo, size)):
+        if pts:
+            d = np.min(np.linalg.norm((cand[:, None, :] - np.asarray(pts)[None]) / size, axis=2), axis=1)
+            j = int(np.argmax(d))
+        else:
+            j = 0
+        new.append(cand[j].copy())
+        pts.append(cand[j].copy())
+        cand = np.delete(cand, j, axis=0)
+        if len(cand) == 0:
+            break
+    return new
+
+
+def _solve_sub(fa, gas, lo, size, starts, method):
+    """Minimise fa subject to ga <= 1 inside [lo, lo + size]; returns scaled u."""
+    from scipy.optimize import minimize
+
+    n = lo.size
+    m = len(gas)
+    fs = max(abs(fa.error), 1e-300)
+    fvals = [fa(lo + 0.5 * size)]
+    fs = max(abs(fvals[0]), 1e-12)
+
+    def f(t):
+        return fa(lo + t * size) / fs
+
+    def df(t):
+        return fa.grad(lo + t * size) * size / fs
+
+    def gvec(t):
+        u = lo + t * size
+        return np.array([1.0 - ga(u) for ga in gas])
+
+    def gjac(t):
+        u = lo + t * size
+        return np.array([-ga.grad(u) * size for ga in gas]).reshape(m, n)
+
+    bounds = [(0.0, 1.0)] * n
+    cands = []
+    for t0 in starts:
+        cands.append(np.clip(t0, 0, 1))
+        try:
+            if m:
+                if method == "trust-constr":
+                    from scipy.optimize import NonlinearConstraint
+
+                    con = NonlinearConstraint(gvec, 0.0, np.inf, jac=gjac)
+                    r = minimize(f, t0, jac=df, bounds=bounds, constraints=[con], method="trust-constr",
+                                 options={"maxiter": 300, "gtol": 1e-10, "xtol": 1e-12})
+                else:
+                    r = minimize(f, t0, jac=df, bounds=bounds, method="SLSQP",
+                                 constraints=[{"type": "ineq", "fun": gvec, "jac": gjac}],
+                                 options={"maxiter": 300, "ftol": 1e-12})
+            else:
+                r = minimize(f, t0, jac=df, bounds=bounds, method="L-BFGS-B" if method == "SLSQP" else method,
+                             options={"maxiter": 300})
+            if np.all(np.isfinite(r.x)):
+                cands.append(np.clip(r.x, 0, 1))
+        except (ValueError, ArithmeticError, np.linalg.LinAlgError):
+            pass
+
+    def score(t):
+        v = -np.min(gvec(t)) if m else -np.inf  # max_j g~_j - 1
+        return v, f(t)
+
+    scored = [(score(t), i, t) for i, t in enumerate(cands)]
+    feas = [s for s in scored if s[0][0] <= 1e-6]
+    if feas:
+        return lo + min(feas, key=lambda s: (s[0][1], s[1]))[2] * size
+    # no feasible approximate point: minimise the largest approximate constraint
+    t0 = min(scored, key=lambda s: (s[0][0], s[1]))[2]
+    z0 = np.append(t0, score(t0)[0])
+
+    def cons_s(z):
+        return z[-1] - (-gvec(z[:-1]))
+
+    def jac_s(z):
+        return np.hstack([-gjac(z[:-1]), np.ones((m, 1))])
+
+    try:
+        r = minimize(lambda z: z[-1] + 1e-6 * f(z[:-1]), z0, method="SLSQP",
+                     jac=lambda z: np.append(1e-6 * df(z[:-1]), 1.0),
+                     bounds=bounds + [(None, None)],
+                     constraints=[{"type": "ineq", "fun": cons_s, "jac": jac_s}],
+                     options={"maxiter": 300, "ftol": 1e-12})
+        t1 = np.clip(r.x[:-1], 0, 1)
+        if score(t1)[0] < score(t0)[0]:
+            t0 = t1
+    except (ValueError, ArithmeticError, np.linalg.LinAlgError):
+        pass
+    return lo + t0 * size
+
+
+def minimize_mam(
+    fun: Callable[[np.ndarray], float],
+    x0: Sequence[float],
+    bounds,
+    constraints=(),
+    options: MAMOptions | None = None,
+    executor: Executor | None = None,
+    history: str | os.PathLike | None = None,
+    resume: bool = False,
+) -> MAMResult:
+    """Minimise ``fun(x)`` subject to ``g_j(x) <= 1`` and bounds by MAM.
+
+    fun: callable, x shape (n,) physical units -> float. Must be picklable if an executor
+    with processes is used (a module-level function or class instance).
+    x0: shape (n,), start point, inside the bounds; evaluated first.
+    bounds: n (low, high) pairs or a scipy.optimize.Bounds; finite, low < high. The
+    variables are scaled to [0, 1] by them.
+    constraints: a callable x -> array (m,) of g_j(x), or a list of callables x -> float;
+    each feasible when <= 1 (normalise e.g. stress/allowable). () for none.
+    options: :class:`MAMOptions` (defaults if None).
+    executor: a concurrent.futures.Executor to evaluate each plan concurrently (None:
+    in-process, serially). The result does not depend on it.
+    history: path of a JSON-lines file; every evaluation is appended and flushed.
+    resume: continue the run recorded in ``history``: recorded x are not re-evaluated.
+    Returns a :class:`MAMResult`.
+    """
+    opts = options if options is not None else MAMOptions()
+    if not isinstance(opts, MAMOptions):
+        raise CrossgaugeError("options must be a MAMOptions; build one with MAMOptions(max_evals=...)")
+    if not callable(fun):
+        raise CrossgaugeError("fun must be callable x -> float; pass a function")
+    for fo in opts.forms:
+        if fo not in FORMS:
+            raise CrossgaugeError(f"unknown approximation form {fo!r} in MAMOptions.forms; use names from {FORMS}")
+    if resume and history is None:
+        raise CrossgaugeError("resume=True needs history=<path of the JSON-lines file>; pass history")
+    x0, lb, ub = _check_inputs(x0, bounds)
+    cons = _ConstraintSet(constraints)
+    run = _Run(fun, cons, lb, ub, opts, executor, history, resume)
+    try:
+        return _mam(run, x0, opts)
+    finally:
+        run.close()
+
+
+def _mam(run: _Run, x0, opts: MAMOptions) -> MAMResult:
+    n = run.n
+    lb, ub = run.lb, run.ub
+    alpha, gamma = positive_map(lb, ub)
+    n_want = max(n + 2, math.ceil(opts.plan_factor * (n + 1)))
+    if "quadratic" in opts.forms and n <= opts.quadratic_plan_max_n:
+        n_want = max(n_want, (n + 1) * (n + 2) // 2 + 1)
+    max_fit = opts.max_fit_points or max(8, 4 * (n + 1))
+    u0 = np.clip((x0 - lb) / (ub - lb), 0.0, 1.0)
+    run.evaluate([u0], 0, "start")
+    size = np.full(n, float(opts.initial_box))
+    ib = _best_index(run, opts.feas_tol)
+    centre = run.U[ib].copy() if ib is not None else u0.copy()
+    prev_move = None
+    message, success, k = "maximum number of iterations reached", False, 0
+    for k in range(1, opts.max_iter + 1):
+        remaining = opts.max_evals - len(run.records)
+        if remaining <= 0:
+            message = "evaluation budget (max_evals) spent"
+            break
+        lo, hi = _box(centre, size)
+        sz = hi - lo
+        tol = 1e-12
+        inbox = [i for i, r in enumerate(run.records)
+                 if r["status"] == "ok" and np.all(run.U[i] >= lo - tol) and np.all(run.U[i] <= hi + tol)]
+        rng = np.random.default_rng([opts.seed, k])
+        new = _plan([run.U[i] for i in inbox], lo, sz, opts.min_new_points, n_want, rng, remaining - 1)
+        if new:
+            run.evaluate(new, k, "plan")
+        if len(run.records) >= opts.max_evals:
+            message = "evaluation budget (max_evals) spent"
+            break
+        ib = _best_index(run, opts.feas_tol)
+        inbox = [i for i, r in enumerate(run.records)
+                 if r["status"] == "ok" and np.all(run.U[i] >= lo - tol) and np.all(run.U[i] <= hi + tol)]
+        if ib is None or not inbox:
+            # nothing evaluated successfully yet: shrink around the start and try again
+            size = np.maximum(size * opts.shrink_bad, 1e-12)
+            continue
+        ub_best = run.U[ib]
+        dist = [np.linalg.norm((run.U[i] - ub_best) / sz) for i in inbox]
+        fit = [inbox[j] for j in np.argsort(dist, kind="stable")[:max_fit]]
+        Uf = np.array([run.U[i] for i in fit])
+        d = np.linalg.norm((Uf - ub_best) / sz, axis=1)
+        viol = np.array([max(0.0, _maxg(run.records[i]) - 1.0) for i in fit])
+        w = (1 + d**2) ** (-opts.weight_distance / 2) * np.exp(-opts.weight_infeasible * viol)
+        w = np.maximum(w / w.max(), 1e-3)  # floor keeps far points from vanishing (rank)
+        cb = lo + sz / 2
+        yf = np.array([run.records[i]["f"] for i in fit])
+        fa = fit_response(Uf, yf, w, cb, sz, alpha, gamma, opts.forms)
+        m = run.m or 0
+        G = np.array([run.records[i]["g"] for i in fit]).reshape(len(fit), m)
+        gas = [fit_response(Uf, G[:, j], w, cb, sz, alpha, gamma, opts.forms) for j in range(m)]
+        srng = np.random.default_rng([opts.seed, k, 1])
+        starts = [np.clip((ub_best - lo) / sz, 0, 1), np.full(n, 0.5)]
+        starts += [srng.random(n) for _ in range(max(0, opts.n_starts - 2))]
+        u_star = _solve_sub(fa, gas, lo, sz, starts[: max(1, opts.n_starts)], opts.subproblem_method)
+        u_star = np.clip(u_star, lo, hi)
+        # re-use an existing evaluation at exactly this x instead of repeating it
+        x_star = tuple(float(v) for v in run.to_x(u_star))
+        same = [i for i, r in enumerate(run.records) if tuple(r["x"]) == x_star]
+        rec = run.records[same[0]] if same else run.evaluate([u_star], k, "optimum")[0]
+        ib = _best_index(run, opts.feas_tol)
+        new_centre = run.U[ib].copy() if ib is not None else centre
+        on_boundary = bool(np.any(((u_star - lo) < opts.boundary_tol * sz) & (lo > 0))
+                           or np.any(((hi - u_star) < opts.boundary_tol * sz) & (hi < 1)))
+        if rec["status"] != "ok":
+            factor, err = opts.shrink_bad, np.inf
+        else:
+            ef = abs(fa(u_star) - rec["f"]) / max(abs(rec["f"]), float(np.ptp(yf)), 1e-300)
+            eg = max([abs(ga(u_star) - gv) for ga, gv in zip(gas, rec["g"])], default=0.0)
+            err = max(ef, eg)
+            if err > opts.quality_bad:
+                factor = opts.shrink_bad
+            elif on_boundary and np.any(new_centre != centre):
+                factor = opts.enlarge if err <= opts.quality_good else 1.0
+            else:
+                factor = opts.shrink_inside
+        if same:
+            # the optimum is a point already evaluated: the box would repeat unchanged
+            factor = min(factor, opts.shrink_inside)
+        move = new_centre - centre
+        if np.any(move != 0):
+            if prev_move is not None and float(move @ prev_move) < 0:
+                factor *= opts.shrink_zigzag
+            prev_move = move
+        centre = new_centre
+        size = np.minimum(size * factor, opts.max_box)
+        if os.environ.get("CROSSGAUGE_MAM_TRACE"):
+            print(k, len(run.records), fa.form, f"{err:.3g}", on_boundary, f"{np.max(size):.3g}", rec["f"])
+        if np.max(size) <= opts.min_box and err <= opts.quality_bad and not on_boundary:
+            message, success = "converged: small box, approximation not bad, optimum inside", True
+            break
+        if np.max(size) <= 0.01 * opts.min_box:
+            message, success = "box collapsed below 0.01 min_box (responses noisy at this scale)", True
+            break
+    else:
+        k = opts.max_iter
+    ib = _best_index(run, opts.feas_tol)
+    if ib is None:
+        return MAMResult(x=run.to_x(u0), fun=float("nan"), constraints=np.array([]), nfev=len(run.records),
+                         nit=k, success=False, message="no successful evaluation", history=run.records,
+                         n_cached=run.n_cached, box=size)
+    best = run.records[ib]
+    return MAMResult(x=np.array(best["x"]), fun=float(best["f"]), constraints=np.array(best["g"], float),
+                     nfev=len(run.records), nit=k, success=success, message=message, history=run.records,
+                     n_cached=run.n_cached, box=size)
+
+
+def _option_names() -> list[str]:
+    return [f.name for f in fields(MAMOptions)]
