@@ -238,3 +238,15 @@ def test_fastsim_invalid_inputs(kwargs):
     base.update(kwargs)
     with pytest.raises(ValueError):
         fastsim(**base)
+
+
+@pytest.mark.parametrize("pressure, peak_factor", [("parabolic", 2.0 / math.pi),
+                                                   ("elliptic", 1.5 / math.pi)])
+def test_pressure_distribution_peak(pressure, peak_factor):
+    # the grid pressure is the stated law: peak 2N/(πab) (Kalker parabolic) or 3N/(2πab)
+    # (Hertz); grid normalisation to ΣpΔA = N changes it only by the quadrature error
+    a, b = 6.0, 4.0
+    r = fastsim(a, b, N, 0.0, 0.0, 0.0, 0.3, G, NU, n_x=41, n_y=41, pressure=pressure,
+                return_map=True)
+    assert rel(r.pn.max(), peak_factor * N / (a * b)) < 0.01
+    assert r.fx == 0.0 and r.fy == 0.0

@@ -185,3 +185,12 @@ def test_swapping_curvatures_swaps_axes(A, B, n):
     q = hertz(B, A, n)
     assert rel(q.a, p.b) < 1e-12 and rel(q.b, p.a) < 1e-12
     assert rel(q.p0, p.p0) < 1e-12 and rel(q.approach, p.approach) < 1e-12
+
+
+def test_vectorised_shape_root_against_independent_brentq():
+    ratios = np.logspace(-5, -1e-5, 40)
+    g, kk, ee = shape_factors(ratios)
+    g_ref = np.array([_exact_g(r) for r in ratios])
+    np.testing.assert_allclose(g, g_ref, rtol=1e-9, atol=0)
+    np.testing.assert_allclose(kk, ellipk(1 - g**2), rtol=1e-10)
+    np.testing.assert_allclose(ee, ellipe(1 - g**2), rtol=1e-12)

@@ -21,6 +21,8 @@ Units: mm, N, MPa (N/mm²). E* = E / (2(1 − ν²)) for two bodies of the same 
 
 from __future__ import annotations
 
+import math
+from bisect import bisect_left
 from dataclasses import dataclass
 
 import numpy as np
@@ -58,6 +60,39 @@ _SLOPE_TABLE = np.gradient(_S_TABLE, _T_TABLE)
 _S_MIN = float(_S_TABLE[0])
 
 
+_S_LIST = _S_TABLE.tolist()
+_T_LIST = _T_TABLE.tolist()
+_SLOPE_LIST = _SLOPE_TABLE.tolist()
+
+
+def _solve_g_scalar(r):
+    """Scalar twin of _solve_g with the same table and iteration, without numpy overhead
+    (hertz() is called ~1e5 times per simulation). r : float in (0, 1]. Returns g."""
+    if not 0.0 < r <= 1.0:
+        raise ValueError("curvature ratio min(A,B)/max(A,B) must lie in (0, 1]")
+    if r == 1.0:
+        return 1.0
+    s = math.log(r)
+    if s < _S_MIN:
+        raise ValueError(
+            f"curvature ratio {r:.3g} needs a patch with b/a below "
+            f"{G_MIN:g}; Hertz theory is not meaningful for such an elongated contact"
+        )
+    j = min(max(bisect_left(_S_LIST, s), 1), len(_S_LIST) - 1)
+    w = (s - _S_LIST[j - 1]) / (_S_LIST[j] - _S_LIST[j - 1])
+    t = _T_LIST[j - 1] + w * (_T_LIST[j] - _T_LIST[j - 1])
+    slope = _SLOPE_LIST[j - 1] + w * (_SLOPE_LIST[j] - _SLOPE_LIST[j - 1])
+    for _ in range(8):
+        g2 = math.exp(2.0 * t)
+        rd = float(elliprd(0.0, g2, 1.0))
+        rf = float(elliprf(0.0, g2, 1.0))
+        step = (math.log(g2 * rd / (3.0 * rf - rd)) - s) / slope
+        t = min(t - step, 0.0)
+        if abs(step) <= 1e-10:
+            return math.exp(t)
+    return float(_solve_g(r))  # pragma: no cover - not reached on the tabulated range
+
+
 def _solve_g(ratio):
     """Root g ∈ [G_MIN, 1] of the shape equation, for ratio = min(A,B)/max(A,B) ∈ (0, 1].
 
@@ -74,14 +109,15 @@ def _solve_g(ratio):
         )
     t = np.interp(s, _S_TABLE, _T_TABLE)
     slope = np.interp(t, _T_TABLE, _SLOPE_TABLE)
-    for _ in range(12):
-        # chord Newton: the tabulated slope is within ~1e-6 of the true one, so each
-        # step gains ~6 digits; 2-3 steps reach round-off
+    for _ in range(8):
+        # chord Newton: the tabulated start and slope are within ~1e-6 of the truth, so
+        # each step gains ~6 digits; once a step is below 1e-10 the error left after it
+        # is ~1e-16, i.e. round-off (typically 2-3 steps)
         resid = np.log(_ratio_of_g(np.exp(t))) - s
         resid = np.where(s == 0.0, 0.0, resid)
         step = resid / slope
         t = np.minimum(t - step, 0.0)
-        if np.all(np.abs(step) <= 1e-15 * np.maximum(1.0, np.abs(t))):
+        if np.all(np.abs(step) <= 1e-10):
             break
     else:  # pragma: no cover - safety net, not reached on the tabulated range
         flat_t, flat_s = t.reshape(-1), s.reshape(-1)
@@ -90,7 +126,7 @@ def _solve_g(ratio):
                 continue
             flat_t[i] = brentq(
                 lambda tt: np.log(_ratio_of_g(np.exp(tt))) - si,
-                float(_T_TABLE[0]), 0.0, xtol=1e-15, rtol=4e-16,
+                float(_T_TABLE[0]), 0.0, xtol=1e-15, rtol=1e-15,
             )
         t = flat_t.reshape(t.shape)
     g = np.exp(t)
@@ -111,16 +147,17 @@ def shape_factors(ratio):
         g = minor/major semi-axis (≤ 1), K = K(k), E = E(k) complete elliptic integrals of
         the first and second kind with modulus k = √(1 − g²) (scipy parameter m = k²).
     """
-    scalar = np.ndim(ratio) == 0
+    if np.ndim(ratio) == 0:
+        g = _solve_g_scalar(float(ratio))
+        g2 = g * g
+        rf = float(elliprf(0.0, g2, 1.0))
+        rd = float(elliprd(0.0, g2, 1.0))
+        return g, rf, rf - (1.0 - g2) * rd / 3.0
     g = _solve_g(ratio)
     g2 = g * g
     rf = elliprf(0.0, g2, 1.0)
     rd = elliprd(0.0, g2, 1.0)
-    k_ = rf
-    e_ = rf - (1.0 - g2) * rd / 3.0
-    if scalar:
-        return float(g), float(k_), float(e_)
-    return g, k_, e_
+    return g, rf, rf - (1.0 - g2) * rd / 3.0
 
 
 @dataclass(frozen=True)
@@ -195,6 +232,9 @@ def hertz(A, B, normal_force, e_modulus=210000.0, poisson=0.3):
         For non-positive A, B, force or modulus, ν outside [0, 0.5), or a patch more
         elongated than G_MIN.
     """
+    if np.ndim(A) == 0 and np.ndim(B) == 0 and np.ndim(normal_force) == 0:
+        return _hertz_scalar(float(A), float(B), float(normal_force),
+                             float(e_modulus), float(poisson))
     A_, B_, n_ = np.broadcast_arrays(
         np.asarray(A, dtype=float), np.asarray(B, dtype=float),
         np.asarray(normal_force, dtype=float),
@@ -230,6 +270,32 @@ def hertz(A, B, normal_force, e_modulus=210000.0, poisson=0.3):
     if scalar:
         fields = {k: float(v) for k, v in fields.items()}
     return HertzPatch(**fields)
+
+
+def _hertz_scalar(A, B, n, e_modulus, poisson):
+    """hertz() for Python floats: same formulas with math, ~10x less overhead."""
+    if not (A > 0.0 and B > 0.0):
+        raise ValueError("Hertz: curvature coefficients A and B must be > 0 (1/mm); "
+                         "a flat or concave-dominated gap has no elliptical patch")
+    if not n > 0.0:
+        raise ValueError("Hertz: normal_force must be > 0 N (no contact otherwise)")
+    if not e_modulus > 0.0:
+        raise ValueError("Hertz: e_modulus must be > 0 MPa")
+    if not 0.0 <= poisson < 0.5:
+        raise ValueError("Hertz: poisson must lie in [0, 0.5)")
+    e_star = e_modulus / (2.0 * (1.0 - poisson**2))  # MPa
+    g, kk, ee = shape_factors(min(A, B) / max(A, B))
+    rho = 2.0 / (A + B)  # mm
+    sqrt_g = math.sqrt(g)
+    c = (3.0 * n * rho * ee / (4.0 * math.pi * e_star * sqrt_g)) ** (1.0 / 3.0)  # mm
+    major, minor = c / sqrt_g, c * sqrt_g
+    a, b = (major, minor) if A <= B else (minor, major)
+    return HertzPatch(
+        a=a, b=b, p0=3.0 * n / (2.0 * math.pi * a * b),
+        approach=2.0 * minor**2 * kk / (rho * ee),
+        c_h=(math.sqrt(2.0) * math.pi / 3.0) * e_star * math.sqrt(rho * ee) / (kk**1.5 * g),
+        g=g, b_over_a=b / a, ellip_k=kk, ellip_e=ee, normal_force=n,
+    )
 
 
 def normal_force_from_approach(approach, c_h):
