@@ -1,0 +1,190 @@
+"""MAM against outside truth: closed-form optima, Rosenbrock's (1, 1), the cantilever
+beam's optimum solved independently by scipy SLSQP; robustness, resume, executors."""
+
+from __future__ import annotations
+
+import json
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+import pytest
+from scipy.optimize import minimize
+
+from crossgauge.errors import CrossgaugeError
+from crossgauge.optimise import MAMOptions, make_executor, minimize_mam
+from crossgauge.optimise.testproblems import CantileverBeam, QuadraticLinear, Rosenbrock
+
+
+def test_quadratic_linear_closed_form():
+    p = QuadraticLinear()
+    r = minimize_mam(p, p.x0, p.bounds, p.constraints, MAMOptions(max_evals=150))
+    # closed form x* = (1.5, 0.5), f* = 0.5; tolerance 1e-2 in x (box resolution 1e-3 of 3)
+    assert r.success, r.message
+    np.testing.assert_allclose(r.x, [1.5, 0.5], atol=1e-2)
+    assert abs(r.fun - 0.5) < 1e-2
+    assert r.constraints[0] <= 1 + 1e-3
+
+
+def test_constraints_as_list_of_callables_same_result():
+    p = QuadraticLinear()
+    opts = MAMOptions(max_evals=60)
+    a = minimize_mam(p, p.x0, p.bounds, p.constraints, opts)
+    b = minimize_mam(p, p.x0, p.bounds, [lambda x: (x[0] + x[1]) / 2.0], opts)
+    np.testing.assert_array_equal(a.x, b.x)
+
+
+def test_rosenbrock_reaches_1_1():
+    p = Rosenbrock(2)
+    r = minimize_mam(p, p.x0, p.bounds, options=MAMOptions(max_evals=400))
+    assert np.linalg.norm(r.x - 1.0) < 1e-2, (r.x, r.nfev, r.message)
+
+
+def test_noisy_rosenbrock_gets_close():
+    # additive noise std 1e-3 on f: stated bar, within 0.35 of (1, 1) and true f < 0.05
+    p = Rosenbrock(2, noise=1e-3, seed=3)
+    r = minimize_mam(p, p.x0, p.bounds, options=MAMOptions(max_evals=400))
+    assert np.linalg.norm(r.x - 1.0) < 0.35, r.x
+    assert p.exact(r.x) < 0.05
+
+
+def _slsqp_cantilever(p):
+    best = None
+    for x0 in (p.x0, np.array([3.0] * 5 + [60.0] * 5)):
+        res = minimize(lambda x: p.exact(x) / 6e4, x0, method="SLSQP", bounds=p.bounds,
+                       constraints=[{"type": "ineq", "fun": lambda x: 1 - p.exact_constraints(x)}],
+                       options={"ftol": 1e-14, "maxiter": 1000})
+        if res.success and (best is None or res.fun < best.fun):
+            best = res
+    return best.fun * 6e4
+
+
+def test_cantilever_matches_independent_slsqp():
+    p = CantileverBeam()
+    v_ref = _slsqp_cantilever(p)
+    assert abs(v_ref - p.f_opt) < 0.05  # the docstring's figure is this solution
+    r = minimize_mam(p, p.x0, p.bounds, p.constraints, MAMOptions(max_evals=600))
+    # within 0.5 % of the SLSQP volume and feasible to 1e-3
+    assert abs(r.fun - v_ref) / v_ref < 5e-3, (r.fun, v_ref)
+    assert np.max(p.exact_constraints(r.x)) <= 1 + 1e-3
+
+
+class Flaky:
+    """Quadratic that fails (raises) in one region and returns NaN in another."""
+
+    def __call__(self, x):
+        if x[0] > 2.5:
+            raise RuntimeError("solver diverged")
+        if x[1] > 2.5:
+            return float("nan")
+        return float((x[0] - 2.0) ** 2 + (x[1] - 1.0) ** 2)
+
+
+def test_failed_evaluations_are_tolerated():
+    p = QuadraticLinear()
+    r = minimize_mam(Flaky(), [2.4, 2.4], p.bounds, p.constraints,
+                     MAMOptions(max_evals=150, initial_box=0.4))
+    st = {h["status"] for h in r.history}
+    assert "failed" in st and "nonfinite" in st
+    np.testing.assert_allclose(r.x, [1.5, 0.5], atol=2e-2)
+
+
+class Counting:
+    """Wraps a problem; counts calls, raises KeyboardInterrupt after `stop` calls."""
+
+    def __init__(self, p, stop=None):
+        self.p, self.stop, self.calls = p, stop, []
+
+    def __call__(self, x):
+        self.calls.append(tuple(x))
+        if self.stop is not None and len(self.calls) > self.stop:
+            raise KeyboardInterrupt
+        return self.p(x)
+
+
+def test_history_resume_without_repeats(tmp_path):
+    p = Rosenbrock(2, noise=1e-3)
+    opts = MAMOptions(max_evals=120)
+    full_path = tmp_path / "full.jsonl"
+    full = minimize_mam(p, p.x0, p.bounds, options=opts, history=full_path)
+    part_path = tmp_path / "part.jsonl"
+    f1 = Counting(p, stop=37)
+    with pytest.raises(KeyboardInterrupt):
+        minimize_mam(f1, p.x0, p.bounds, options=opts, history=part_path)
+    assert len(part_path.read_text().splitlines()) == 37
+    f2 = Counting(p)
+    res = minimize_mam(f2, p.x0, p.bounds, options=opts, history=part_path, resume=True)
+    done = f1.calls[:37]
+    assert not set(done) & set(f2.calls)  # nothing evaluated twice
+    assert len(set(f2.calls)) == len(f2.calls) == full.nfev - 37
+    assert res.n_cached == 37
+    np.testing.assert_array_equal(res.x, full.x)
+    assert res.fun == full.fun and res.nfev == full.nfev and res.nit == full.nit
+    assert part_path.read_bytes() == full_path.read_bytes()
+    rec = json.loads(full_path.read_text().splitlines()[0])
+    assert set(rec) >= {"x", "f", "g", "iteration", "status"}
+
+
+def test_existing_history_without_resume_is_an_error(tmp_path):
+    p = QuadraticLinear()
+    h = tmp_path / "h.jsonl"
+    h.write_text("")
+    with pytest.raises(CrossgaugeError):
+        minimize_mam(p, p.x0, p.bounds, p.constraints, history=h)
+
+
+def test_deterministic_history_bytes(tmp_path):
+    p = CantileverBeam(noise=1e-3)
+    opts = MAMOptions(max_evals=60)
+    minimize_mam(p, p.x0, p.bounds, p.constraints, opts, history=tmp_path / "a")
+    minimize_mam(p, p.x0, p.bounds, p.constraints, opts, history=tmp_path / "b")
+    assert (tmp_path / "a").read_bytes() == (tmp_path / "b").read_bytes()
+
+
+def test_process_pool_same_result():
+    p = CantileverBeam(noise=1e-3)
+    opts = MAMOptions(max_evals=80)
+    a = minimize_mam(p, p.x0, p.bounds, p.constraints, opts)
+    with ProcessPoolExecutor(2) as ex:
+        b = minimize_mam(p, p.x0, p.bounds, p.constraints, opts, executor=ex)
+    np.testing.assert_array_equal(a.x, b.x)
+    assert a.history == b.history
+
+
+def test_make_executor_serial_and_pool():
+    p = QuadraticLinear()
+    opts = MAMOptions(max_evals=40)
+    a = minimize_mam(p, p.x0, p.bounds, p.constraints, opts)
+    with make_executor(None, None) as ex:
+        b = minimize_mam(p, p.x0, p.bounds, p.constraints, opts, executor=ex)
+    with make_executor(2, None) as ex:
+        c = minimize_mam(p, p.x0, p.bounds, p.constraints, opts, executor=ex)
+    assert a.history == b.history == c.history
+
+
+def test_dask_local_cluster_same_result():
+    distributed = pytest.importorskip("distributed")
+    p = QuadraticLinear()
+    opts = MAMOptions(max_evals=40)
+    a = minimize_mam(p, p.x0, p.bounds, p.constraints, opts)
+    cluster = distributed.LocalCluster(n_workers=1, processes=False, dashboard_address=None)
+    try:
+        with make_executor(None, cluster.scheduler_address) as ex:
+            b = minimize_mam(p, p.x0, p.bounds, p.constraints, opts, executor=ex)
+    finally:
+        cluster.close()
+    assert a.history == b.history
+
+
+@pytest.mark.parametrize(
+    "x0,bounds",
+    [
+        ([0.5], [(0, 1), (0, 1)]),  # shape mismatch
+        ([5.0, 0.5], [(0, 1), (0, 1)]),  # outside bounds
+        ([0.5, 0.5], [(1, 0), (0, 1)]),  # low > high
+        ([0.5, 0.5], [(0, np.inf), (0, 1)]),  # infinite
+        ([0.5, 0.5], [0, 1, 2]),  # not pairs
+    ],
+)
+def test_user_errors(x0, bounds):
+    with pytest.raises(CrossgaugeError):
+        minimize_mam(lambda x: float(np.sum(x)), x0, bounds)
