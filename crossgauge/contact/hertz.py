@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import brentq
-from scipy.special import elliprd, elliprf
+from scipy.special import ellipe, ellipkm1, elliprd, elliprf
 
 __all__ = [
     "HertzPatch",
@@ -84,13 +84,25 @@ def _solve_g_scalar(r):
     slope = _SLOPE_LIST[j - 1] + w * (_SLOPE_LIST[j] - _SLOPE_LIST[j - 1])
     for _ in range(8):
         g2 = math.exp(2.0 * t)
-        rd = float(elliprd(0.0, g2, 1.0))
-        rf = float(elliprf(0.0, g2, 1.0))
-        step = (math.log(g2 * rd / (3.0 * rf - rd)) - s) / slope
+        step = (math.log(_kee_scalar(g2)[2]) - s) / slope
         t = min(t - step, 0.0)
         if abs(step) <= 1e-10:
             return math.exp(t)
     return float(_solve_g(r))  # pragma: no cover - not reached on the tabulated range
+
+
+def _kee_scalar(g2):
+    """(K, E, curvature ratio) for g² (floats). scipy's ellipkm1/ellipe are ~10x faster than
+    the Carlson functions on scalars; they are used where K − E does not cancel
+    (k² > 0.05, loss < 2 digits) and Carlson's form near the sphere."""
+    m = 1.0 - g2
+    if m > 0.05:
+        kk = float(ellipkm1(g2))  # K as a function of 1 − m: accurate as g → 0
+        ee = float(ellipe(m))
+        return kk, ee, (kk - ee) / (ee / g2 - kk)
+    rd = float(elliprd(0.0, g2, 1.0))
+    rf = float(elliprf(0.0, g2, 1.0))
+    return rf, rf - m * rd / 3.0, g2 * rd / (3.0 * rf - rd)
 
 
 def _solve_g(ratio):
@@ -149,10 +161,8 @@ def shape_factors(ratio):
     """
     if np.ndim(ratio) == 0:
         g = _solve_g_scalar(float(ratio))
-        g2 = g * g
-        rf = float(elliprf(0.0, g2, 1.0))
-        rd = float(elliprd(0.0, g2, 1.0))
-        return g, rf, rf - (1.0 - g2) * rd / 3.0
+        kk, ee, _ = _kee_scalar(g * g)
+        return g, kk, ee
     g = _solve_g(ratio)
     g2 = g * g
     rf = elliprf(0.0, g2, 1.0)
