@@ -27,7 +27,8 @@ MiniProf wheel ``.whl``, rail ``.ban``
     A header (``key=value`` lines, or old free-text lines such as ``Stock.......:`` and
     ``32.58 37.11 14.71 (Sd/Sh/qR)``), usually an empty line, then data rows named by
     ``ColumnDef`` (default ``X,Y``); only X and Y are used, text after the numbers on a
-    row is a comment. The data block is the longest run of numeric rows (a lone numeric
+    row is a comment, and a double quote ``"`` starts a comment (commented-out rows and
+    header lines occur, e.g. in guard_rail_test.ban and avg_HR.BAN). The data block is the longest run of numeric rows (a lone numeric
     header row such as Sd/Sh/qR is not data).
     Wheels: X from the back of the flange (X ~ 0) to the field side (X ~ 131-147), Y up
     with the flange tip at Y ~ 28 and the tread at Y ~ 0 near X = 70. So S = X - 70
@@ -50,7 +51,9 @@ CSV ``.csv``
     ``y_mm,z_mm`` (or ``y_m,z_m`` in metres), lateral and vertical with z UP. For a wheel
     (``kind="wheel"``) the same layout is in track coordinates, z up, so F = -z; or use
     the header ``s_mm,f_mm`` to give S and F directly. Lines starting with ``#`` are
-    comments.
+    comments. A file whose first line is already two numbers has no header and is read
+    as ``y_mm,z_mm`` (the test bank's fr_ol.csv / os_l.csv: flat tops at z = 0, edges at
+    negative z, so z up, mm).
 """
 
 from __future__ import annotations
@@ -235,36 +238,55 @@ def _numeric_row(s: str) -> list[float] | None:
     return vals if len(vals) >= 2 else None
 
 
+def _strip_quote_comment(s: str) -> str:
+    # MiniProf: a double quote starts a comment (whole commented-out rows and header
+    # lines such as '" -5.1994 -4.6104 ... % too close' or '"ColumnDef=X,Y,A"').
+    return s.split('"', 1)[0]
+
+
 def _longest_numeric_block(path, lines, start=0, stop=None):
+    """The longest run of numeric rows in lines[start:stop].
+
+    A blank line ends a run; a comment-only line (starting with '"') is skipped without
+    ending it. Returns ((n, 2) X,Y array, 1-based line number of its first row).
+    """
     stop = len(lines) if stop is None else stop
-    best = (0, 0)
-    i = start
-    while i < stop:
-        if _numeric_row(lines[i]) is not None and "=" not in lines[i]:
-            j = i
-            while j < stop and _numeric_row(lines[j]) is not None and "=" not in lines[j]:
-                j += 1
-            if j - i > best[1] - best[0]:
-                best = (i, j)
-            i = j
+    runs, cur = [], []  # cur: list of (line index, values)
+    for i in range(start, stop):
+        raw = lines[i]
+        s = _strip_quote_comment(raw)
+        if not s.strip():
+            if not raw.strip() and cur:  # a truly blank line separates blocks
+                runs.append(cur)
+                cur = []
+            continue
+        v = None if "=" in s else _numeric_row(s)
+        if v is None:
+            if cur:
+                runs.append(cur)
+                cur = []
         else:
-            i += 1
-    if best[1] - best[0] < 2:
+            cur.append((i, v))
+    if cur:
+        runs.append(cur)
+    best = max(runs, key=len) if runs else []
+    if len(best) < 2:
         raise _fail(path, None, "no block of numeric 'X Y' data rows found",
                     "a MiniProf file needs a header, then one 'X Y ...' row per point")
-    rows = [_numeric_row(lines[k]) for k in range(*best)]
-    # Trailing non-blank lines after the data block mean a broken or truncated file.
-    for k in range(best[1], stop):
-        if lines[k].strip() and not lines[k].lstrip().startswith(("[", "#")):
-            raise _fail(path, k + 1, f"unexpected text after the data rows: {lines[k].strip()[:40]!r}",
+    last = best[-1][0]
+    # Non-blank text after the data block means a broken or truncated file.
+    for k in range(last + 1, stop):
+        s = _strip_quote_comment(lines[k]).strip()
+        if s and not s.startswith(("[", "#")):
+            raise _fail(path, k + 1, f"unexpected text after the data rows: {s[:40]!r}",
                         "keep one 'X Y ...' row per line with nothing after the data")
-    ncol = min(len(r) for r in rows)
-    a = np.array([r[:2] for r in rows], dtype=float)
-    return a, best[0] + 1, ncol
+    a = np.array([v[:2] for _, v in best], dtype=float)
+    return a, best[0][0] + 1
 
 
 def _columns(header: list[str]) -> list[str]:
     for s in header:
+        s = _strip_quote_comment(s)
         m = re.search(r"ColumnDef\s*=\s*([A-Za-z,\s]+)", s)
         if m:
             return [c.strip().upper() for c in m.group(1).split(",") if c.strip()]
@@ -287,7 +309,7 @@ def read_miniprof(path, kind: str | None = None, z_up: bool | None = None) -> Pr
     """
     path = Path(path)
     lines = _read_lines(path)
-    a, first, _ = _longest_numeric_block(path, lines)
+    a, first = _longest_numeric_block(path, lines)
     x, yv = _xy_from_block(path, lines[: first - 1], a, first)
     _check_points(path, x, yv, first, min_points=3)
     if kind is None:
@@ -335,7 +357,7 @@ def read_mpt(path, part: str | int | None = None, z_up: bool | None = None) -> P
     i1 = min(ends) if ends else len(lines)
     info = [i for n, i in sect if n.lower() == (name + "info").lower()]
     header = lines[info[0]: i0] if info else []
-    a, first, _ = _longest_numeric_block(path, lines, i0 + 1, i1)
+    a, first = _longest_numeric_block(path, lines, i0 + 1, i1)
     x, yv = _xy_from_block(path, header, a, first)
     _check_points(path, x, yv, first, min_points=3)
     if z_up is None:
@@ -367,6 +389,13 @@ def read_profile_csv(path, kind: str = "rail") -> Profile:
         raise _fail(path, None, "empty CSV file", "write a header 'y_mm,z_mm' and one point per line")
     hno, h = body[0]
     cols = tuple(c.strip().lower() for c in h.split(","))
+    if len(cols) == 2 and _numeric_row(h.replace(",", " ")) is not None:
+        # Headerless two-column file (numpy.savetxt style, as fr_ol.csv / os_l.csv in the
+        # CONTACT test bank): read as y_mm,z_mm. Their flat tops sit at z = 0 with the
+        # edges dropping to negative z, i.e. z up, mm.
+        cols = ("y_mm", "z_mm")
+        body = [(hno - 1, "y_mm,z_mm")] + body
+        hno -= 1
     if cols not in _CSV_HEADERS:
         raise _fail(path, hno, f"header {h[:40]!r} not recognised",
                     "use 'y_mm,z_mm', 'y_m,z_m' or 's_mm,f_mm'")
