@@ -5,7 +5,9 @@ Run: .venv/bin/python bench/bench_contact.py
 Peers (written here only for timing, same formulas):
 - Hertz: scipy.optimize.brentq on the shape equation with scipy.special.ellipk/ellipe, one
   contact per call.
-- FASTSIM: the same march written as a pure-Python double loop over elements.
+- FASTSIM: the same march written as a pure-Python double loop over elements. It does not
+  rescale the grid pressure to sum to N, so its forces differ by the O(n⁻²) quadrature error
+  (printed as |dF|/|F|).
 """
 
 from __future__ import annotations

@@ -250,3 +250,16 @@ def test_pressure_distribution_peak(pressure, peak_factor):
                 return_map=True)
     assert rel(r.pn.max(), peak_factor * N / (a * b)) < 0.01
     assert r.fx == 0.0 and r.fy == 0.0
+
+
+def test_kalker_scalar_and_array_paths_agree():
+    ab = np.concatenate([np.linspace(0.05, 1.0, 97), 1.0 / np.linspace(0.999, 0.05, 97)])
+    for nu in (0.0, 0.1, 0.25, 0.33, 0.5):
+        vec = np.array(kalker_coefficients(ab, np.ones_like(ab), nu)).T
+        sca = np.array([kalker_coefficients(float(q), 1.0, nu) for q in ab])
+        np.testing.assert_allclose(sca, vec, rtol=1e-13, atol=0)
+
+
+def test_zero_friction_gives_no_force():
+    r = fastsim(6.0, 4.0, N, 1e-3, 1e-3, 1e-4, 0.0, G, NU)
+    assert (r.fx, r.fy, r.mz, r.slip_fraction) == (0.0, 0.0, 0.0, 1.0)

@@ -31,6 +31,7 @@ All strips are processed at once with numpy; the only Python loop is over the n_
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import NamedTuple, Optional
 
 import numpy as np
@@ -75,6 +76,35 @@ class FastsimResult:
     ty: Optional[np.ndarray] = None
     pn: Optional[np.ndarray] = None
     slip: Optional[np.ndarray] = None
+
+
+class _UnitGrid(NamedTuple):
+    x: np.ndarray  # (n_x, n_y) element centres / a
+    y: np.ndarray  # (n_y,) strip centres / b
+    step: np.ndarray  # (n_x, n_y) march step / a
+    x_mid: np.ndarray  # (n_x, n_y) mean x over the step / a
+    area: np.ndarray  # (n_y,) element area / (ab)
+    pn: np.ndarray  # (n_x, n_y) pressure shape, scaled so that sum(pn * area) = 1
+
+
+@lru_cache(maxsize=32)
+def _unit_grid(n_x, n_y, pressure):
+    """Grid on the unit disc, scaled per call by a, b: the geometry only depends on the
+    grid size, and building it each call was most of FASTSIM's cost."""
+    dy = 2.0 / n_y
+    y = -1.0 + (np.arange(n_y) + 0.5) * dy
+    half = np.sqrt(1.0 - y**2)  # strip half-lengths / a
+    dx = 2.0 * half / n_x
+    x = half - (np.arange(n_x)[:, None] + 0.5) * dx
+    x_prev = np.vstack([half[None, :], x[:-1]])  # previous sample (leading edge for i = 0)
+    q = np.maximum(1.0 - x**2 - y**2, 0.0)
+    pn = q if pressure == "parabolic" else np.sqrt(q)
+    area = dx * dy
+    pn = pn / np.sum(pn * area)
+    grid = _UnitGrid(x, y, x_prev - x, 0.5 * (x_prev + x), area, pn)
+    for arr in grid:
+        arr.setflags(write=False)  # shared between calls
+    return grid
 
 
 def _check_patch(a, b, shear_modulus, poisson):
@@ -161,43 +191,34 @@ def fastsim(a, b, normal_force, xi, eta, phi, mu, shear_modulus, poisson,
     l2 = 8.0 * a / (3.0 * c22 * shear_modulus)
     l3 = np.pi * a * np.sqrt(a / b) / (4.0 * c23 * shear_modulus)
 
-    dy = 2.0 * b / n_y
-    y = -b + (np.arange(n_y) + 0.5) * dy  # (n_y,) strip centres, mm
-    half = a * np.sqrt(1.0 - (y / b) ** 2)  # (n_y,) strip half-lengths a(y), mm
-    dx = 2.0 * half / n_x  # (n_y,)
-    i = np.arange(n_x)[:, None]
-    x = half - (i + 0.5) * dx  # (n_x, n_y) element centres, leading edge first
-    x_prev = np.vstack([half[None, :], x[:-1]])  # previous sample (leading edge for i = 0)
-    step = x_prev - x  # dx/2 for the first element, dx after
-    x_mid = 0.5 * (x_prev + x)  # exact mean of x over the step, for the spin term
-
-    q = 1.0 - (x / a) ** 2 - (y / b) ** 2
-    q = np.maximum(q, 0.0)
-    pn = q if pressure == "parabolic" else np.sqrt(q)
-    area = dx * dy  # (n_y,) element area per strip, mm²
-    pn = pn * (normal_force / np.sum(pn * area))  # grid sum of p_n dA = N exactly
+    unit = _unit_grid(n_x, n_y, pressure)
+    x = a * unit.x  # (n_x, n_y) element centres, mm, leading edge first
+    y = b * unit.y  # (n_y,) strip centres, mm
+    area = (a * b) * unit.area  # (n_y,) element area per strip, mm²
+    pn = (normal_force / (a * b)) * unit.pn  # (n_x, n_y) MPa, grid sum p_n dA = N exactly
     bound = mu * pn  # (n_x, n_y), MPa
-
-    inc_x = step * (xi / l1 - phi * y / l3)  # (n_x, n_y), MPa
-    inc_y = step * (eta / l2 + phi * x_mid / l3)
-
-    tx = np.empty((n_x, n_y))
-    ty = np.empty((n_x, n_y))
-    slip = np.empty((n_x, n_y), dtype=bool)
-    px = np.zeros(n_y)
-    py = np.zeros(n_y)
-    for k in range(n_x):
-        px = px + inc_x[k]
-        py = py + inc_y[k]
-        mag = np.hypot(px, py)
-        over = mag > bound[k]
-        # scale back onto the bound where it is exceeded; direction is kept
-        scale = np.where(over, bound[k] / np.where(over, mag, 1.0), 1.0)
-        px = px * scale
-        py = py * scale
-        tx[k] = px
-        ty[k] = py
-        slip[k] = over
+    step = a * unit.step  # (n_x, n_y) mm, dx/2 for the first element, dx after
+    # tractions as complex numbers tx + i·ty: half the numpy calls per step
+    inc = step * (xi / l1 - phi * y / l3) + 1j * (step * (eta / l2 + phi * a / l3 * unit.x_mid))
+    trac = np.empty((n_x, n_y), dtype=complex)
+    scale = np.empty((n_x, n_y))
+    p = np.zeros(n_y, dtype=complex)
+    mag = np.empty(n_y)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for k in range(n_x):
+            p += inc[k]
+            np.abs(p, out=mag)
+            # scale back onto the bound where it is exceeded; direction is kept
+            # (bound/0 = inf → 1; 0/0 only when μ = 0, handled below)
+            np.minimum(np.divide(bound[k], mag, out=scale[k]), 1.0, out=scale[k])
+            p *= scale[k]
+            trac[k] = p
+    if mu == 0.0:
+        trac[:] = 0.0
+        scale[:] = 0.0
+    slip = scale < 1.0
+    tx = trac.real
+    ty = trac.imag
 
     # forces on the body: opposite to the accumulated (creepage-direction) traction
     tx = -tx
@@ -205,7 +226,7 @@ def fastsim(a, b, normal_force, xi, eta, phi, mu, shear_modulus, poisson,
     fx = float(np.sum(tx * area))
     fy = float(np.sum(ty * area))
     mz = float(np.sum((x * ty - y * tx) * area))
-    slip_fraction = float(np.sum(slip * area) / np.sum(np.broadcast_to(area, slip.shape)))
+    slip_fraction = float(np.sum(slip * unit.area) / (n_x * np.sum(unit.area)))
     if not return_map:
         return FastsimResult(fx, fy, mz, slip_fraction)
     return FastsimResult(fx, fy, mz, slip_fraction, x=x, y=np.broadcast_to(y, x.shape).copy(),

@@ -65,6 +65,28 @@ _VALUES = np.concatenate([KALKER_TABLE_AB[:, 1:], KALKER_TABLE_BA[:, 1:]]).resha
 # _VALUES[row, coefficient (C11, C22, C23), ν column]
 
 
+_VALUES_LIST = _VALUES.tolist()
+_S_LIST = _S.tolist()
+
+
+def _kalker_scalar(q, poisson):
+    """Same interpolation as kalker_coefficients for one a/b (float), in plain Python:
+    FASTSIM calls this per contact and numpy's per-call overhead dominated (~90 us)."""
+    s = q if q <= 1.0 else 2.0 - 1.0 / q
+    s = min(max(s, _S_LIST[0]), _S_LIST[-1])
+    i = min(int((s - _S_LIST[0]) / 0.1), len(_S_LIST) - 2)  # rows are 0.1 apart in s
+    ws = (s - _S_LIST[i]) / (_S_LIST[i + 1] - _S_LIST[i])
+    j = 0 if poisson <= 0.25 else 1
+    wn = (poisson - KALKER_NU[j]) / (KALKER_NU[j + 1] - KALKER_NU[j])
+    lo, hi = _VALUES_LIST[i], _VALUES_LIST[i + 1]
+    out = []
+    for c in range(3):
+        v_lo = (1.0 - wn) * lo[c][j] + wn * lo[c][j + 1]
+        v_hi = (1.0 - wn) * hi[c][j] + wn * hi[c][j + 1]
+        out.append((1.0 - ws) * v_lo + ws * v_hi)
+    return tuple(out)
+
+
 def _s_coordinate(a_over_b):
     q = np.asarray(a_over_b, dtype=float)
     return np.where(q <= 1.0, q, 2.0 - 1.0 / np.where(q > 0, q, 1.0))
@@ -88,6 +110,15 @@ def kalker_coefficients(a, b, poisson, strict=False):
     -------
     (C11, C22, C23) : tuple of float or ndarray, dimensionless.
     """
+    if np.ndim(a) == 0 and np.ndim(b) == 0:
+        a, b, poisson = float(a), float(b), float(poisson)
+        if not (a > 0.0 and b > 0.0):
+            raise ValueError("kalker_coefficients: semi-axes a and b must be > 0 mm")
+        if not 0.0 <= poisson <= 0.5:
+            raise ValueError("kalker_coefficients: poisson must lie in [0, 0.5]")
+        if strict and not 0.1 - 1e-12 <= a / b <= 10.0 + 1e-9:
+            raise ValueError("kalker_coefficients: a/b outside the table range [0.1, 10]")
+        return _kalker_scalar(a / b, poisson)
     a_ = np.asarray(a, dtype=float)
     b_ = np.asarray(b, dtype=float)
     if np.any(~(a_ > 0.0)) or np.any(~(b_ > 0.0)):
