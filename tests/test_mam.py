@@ -17,7 +17,7 @@ from crossgauge.optimise.testproblems import CantileverBeam, QuadraticLinear, Ro
 
 def test_quadratic_linear_closed_form():
     p = QuadraticLinear()
-    r = minimize_mam(p, p.x0, p.bounds, p.constraints, MAMOptions(max_evals=150))
+    r = minimize_mam(p, p.x0, p.bounds, p.constraints, MAMOptions(max_evals=300))
     # closed form x* = (1.5, 0.5), f* = 0.5; tolerance 1e-2 in x (box resolution 1e-3 of 3)
     assert r.success, r.message
     np.testing.assert_allclose(r.x, [1.5, 0.5], atol=1e-2)

@@ -92,11 +92,11 @@ class MAMOptions:
     quality_good: float = 0.05
     """Approximation error at the new point <= this is 'good' (relative objective error
     |f~ - f| / max(|f|, ptp f over fit points), absolute error of the g's, the larger)."""
-    quality_bad: float = 0.3
+    quality_bad: float = 0.6
     """Approximation error > this is 'bad' (box shrinks)."""
     shrink_bad: float = 0.5
     """Box size factor after a bad approximation or a failed evaluation."""
-    shrink_inside: float = 0.7
+    shrink_inside: float = 0.85
     """Box size factor when the approximation is not bad and the optimum is inside."""
     enlarge: float = 1.2
     """Box size factor when the approximation is good and the optimum is on the boundary
