@@ -173,3 +173,9 @@ class ParametricCrossing:
                         t = brentq(lambda t: spline(t)[0] - yi, 0.0, 1.0, xtol=1e-13)
                     z[i] = max(z[i], float(spline(t)[1]))
         return z
+
+    def solid(self, tolerance: float = 0.02):
+        """Watertight manifold3d solid of the running part (see solid.py)."""
+        from .solid import parametric_solid
+
+        return parametric_solid(self, tolerance=tolerance)

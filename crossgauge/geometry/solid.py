@@ -169,7 +169,8 @@ def heightfield_solid(x: np.ndarray, y: np.ndarray, z: np.ndarray, z_bottom: flo
         np.arange(nx - 2, 0, -1) * ny,  # y = y_min edge
     ])
     r0, r1 = ring, np.roll(ring, -1)
-    walls = np.concatenate([np.stack([r0, r0 + nt, r1 + nt], 1), np.stack([r0, r1 + nt, r1], 1)])
+    # The ring runs against the top's boundary edges, so the walls use r0 -> r1 on top.
+    walls = np.concatenate([np.stack([r0, r1, r1 + nt], 1), np.stack([r0, r1 + nt, r0 + nt], 1)])
     tris = np.concatenate([top_t, bot_t, walls])
     v0, v1, v2 = verts[tris[:, 0]], verts[tris[:, 1]], verts[tris[:, 2]]
     if np.einsum("ij,ij->i", v0, np.cross(v1, v2)).sum() < 0:

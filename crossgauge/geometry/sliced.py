@@ -1,0 +1,98 @@
+"""A crossing given as measured or tabulated cross-sections (a slice set).
+
+Each slice's upper surface is put on one lateral grid; between slices the surface is
+interpolated linearly in x at fixed y. That is exact at the slices and, between them,
+as good as the slice spacing allows (a gauge face moving sideways by s/N between slices
+s apart shows as a ramp rather than a moving wall): keep slices dense where the nose
+changes, as measured sets are.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from functools import cached_property
+
+import numpy as np
+
+from ..errors import GeometryError
+from .section import Section
+
+
+def _upper_envelope(y: np.ndarray, z: np.ndarray, grid: np.ndarray, fill: float) -> np.ndarray:
+    """z of the highest point of polyline (y, z) over each grid y; `fill` where absent."""
+    out = np.full(grid.shape, -np.inf)
+    for y0, y1, z0, z1 in zip(y[:-1], y[1:], z[:-1], z[1:]):
+        lo, hi = (y0, y1) if y0 <= y1 else (y1, y0)
+        i0 = np.searchsorted(grid, lo, side="left")
+        i1 = np.searchsorted(grid, hi, side="right")
+        if i1 <= i0:
+            continue
+        g = grid[i0:i1]
+        if y1 == y0:  # a vertical face: its top counts
+            zz = np.full_like(g, max(z0, z1))
+        else:
+            zz = z0 + (g - y0) * (z1 - z0) / (y1 - y0)
+        out[i0:i1] = np.maximum(out[i0:i1], zz)
+    return np.where(np.isfinite(out), out, fill)
+
+
+class SlicedCrossing:
+    """Geometry of a SliceSet (crossgauge.profiles.slices), mm, design frame.
+
+    The x origin is the slice set's own (CONTACT's U_OFFSET applied); say in the device
+    definition where its tip point lies if it differs.
+    """
+
+    kind = "slices"
+
+    def __init__(self, sliceset, x_range: tuple[float, float] | None = None, dy: float = 0.25):
+        xs = np.asarray(sliceset.x_mm, dtype=float)
+        keep = np.ones(len(xs), dtype=bool)
+        if x_range is not None:
+            # Keep the slices inside the range plus one on each side, to interpolate.
+            lo = max(np.searchsorted(xs, x_range[0], side="right") - 1, 0)
+            hi = min(np.searchsorted(xs, x_range[1], side="left") + 1, len(xs))
+            keep[:] = False
+            keep[lo:hi] = True
+        self.sliceset = sliceset
+        self.name = sliceset.name
+        self.x = xs[keep]
+        profiles = [p for p, k in zip(sliceset.slices, keep) if k]
+        if len(self.x) < 2:
+            raise GeometryError(f"slice set {self.name!r} needs at least 2 slices in the range")
+        y_lo = min(float(np.min(p.y)) for p in profiles)
+        y_hi = max(float(np.max(p.y)) for p in profiles)
+        self.floor_z = min(float(np.min(p.z)) for p in profiles)
+        n = int(np.ceil((y_hi - y_lo) / dy))
+        self.y = np.linspace(y_lo, y_lo + n * dy, n + 1)
+        self.z = np.vstack(
+            [_upper_envelope(np.asarray(p.y), np.asarray(p.z), self.y, self.floor_z) for p in profiles]
+        )
+        self.x_extent = (float(self.x[0]), float(self.x[-1]))
+        self.x_tip = 0.0
+
+    @cached_property
+    def hash(self) -> str:
+        h = hashlib.sha256()
+        h.update(np.ascontiguousarray(self.sliceset.x_mm, dtype="<f8").tobytes())
+        for p in self.sliceset.slices:
+            h.update(np.ascontiguousarray(p.y, dtype="<f8").tobytes())
+            h.update(np.ascontiguousarray(p.z, dtype="<f8").tobytes())
+        return h.hexdigest()[:12]
+
+    def section(self, x: float, max_step: float | None = None) -> Section:
+        """Cross-section at x (mm), interpolated between the bracketing slices."""
+        x = float(np.clip(x, self.x[0], self.x[-1]))
+        i = int(np.clip(np.searchsorted(self.x, x, side="right") - 1, 0, len(self.x) - 2))
+        t = (x - self.x[i]) / (self.x[i + 1] - self.x[i])
+        z = (1 - t) * self.z[i] + t * self.z[i + 1]
+        return Section(x=x, surface=np.column_stack([self.y, z]), floor_z=self.floor_z)
+
+    def exact_height(self, x: float, y) -> np.ndarray:
+        return self.section(x).height(y)
+
+    def solid(self, tolerance: float = 0.02):
+        from .solid import heightfield_solid
+
+        del tolerance  # the slices are the data: the mesh is built on them as given
+        return heightfield_solid(self.x, self.y, self.z, self.floor_z - 20.0)
