@@ -46,7 +46,7 @@ import math
 import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import Executor
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -359,9 +359,7 @@ def _solve_sub(fa, gas, lo, size, starts, method):
 
     n = lo.size
     m = len(gas)
-    fs = max(abs(fa.error), 1e-300)
-    fvals = [fa(lo + 0.5 * size)]
-    fs = max(abs(fvals[0]), 1e-12)
+    fs = max(abs(fa(lo + 0.5 * size)), 1e-12)  # objective scale for SLSQP's tolerances
 
     def f(t):
         return fa(lo + t * size) / fs
@@ -566,8 +564,6 @@ def _mam(run: _Run, x0, opts: MAMOptions) -> MAMResult:
             prev_move = move
         centre = new_centre
         size = np.minimum(size * factor, opts.max_box)
-        if os.environ.get("CROSSGAUGE_MAM_TRACE"):
-            print(k, len(run.records), fa.form, f"{err:.3g}", on_boundary, f"{np.max(size):.3g}", rec["f"])
         if np.max(size) <= opts.min_box and err <= opts.quality_bad and not on_boundary:
             message, success = "converged: small box, approximation not bad, optimum inside", True
             break
@@ -585,7 +581,3 @@ def _mam(run: _Run, x0, opts: MAMOptions) -> MAMResult:
     return MAMResult(x=np.array(best["x"]), fun=float(best["f"]), constraints=np.array(best["g"], float),
                      nfev=len(run.records), nit=k, success=success, message=message, history=run.records,
                      n_cached=run.n_cached, box=size)
-
-
-def _option_names() -> list[str]:
-    return [f.name for f in fields(MAMOptions)]
