@@ -17,3 +17,48 @@ def testbank() -> Path:
     if not (root / "profiles").is_dir():
         pytest.skip(f"CONTACT test bank not found at {root} (set CROSSGAUGE_TESTBANK)")
     return root
+
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def require_tool(name: str) -> str:
+    """Path of an external program, or skip; in CI (CI=true) a missing tool fails.
+
+    The set-up (`make setup`) installs every tool the tests use, so in CI a missing one
+    is a broken set-up, not a reason to skip.
+    """
+    import shutil
+
+    path = shutil.which(name)
+    if path is None:
+        msg = f"{name} is not installed (run `make setup`)"
+        if os.environ.get("CI", "").lower() == "true":
+            pytest.fail(msg)
+        pytest.skip(msg)
+    return path
+
+
+@pytest.fixture(scope="session")
+def ref_crossing():
+    from crossgauge.geometry import load_crossing
+
+    return load_crossing(REPO / "optimisation" / "ref.json")
+
+
+@pytest.fixture(scope="session")
+def default_device():
+    from crossgauge.templates import load_device
+
+    return load_device(REPO / "templates" / "device-1in15.toml")
+
+
+@pytest.fixture(scope="session")
+def ref_package(tmp_path_factory, ref_crossing, default_device):
+    """The reference design's template package, with kerf files, built once."""
+    from crossgauge.templates import make_templates
+
+    out = tmp_path_factory.mktemp("pkg") / "ref"
+    manifest = make_templates(ref_crossing, default_device, out, inputs={"design": "ref.json"},
+                              kerf=True)
+    return out, manifest

@@ -144,7 +144,9 @@ class ParametricCrossing:
         fz = self.floor_z
         parts = [Part("wing_diverging", self.wing_outline(x, -1, fz, max_step))]
         if self.has_nose(x):
-            parts.append(Part("nose", self.nose_outline(x, fz)))
+            # Cosine spacing is at most pi/2 times the mean spacing: keep it below max_step.
+            n = int(np.clip(np.ceil(1.6 * float(self.nose_width(x)) / max_step), 161, 4001))
+            parts.append(Part("nose", self.nose_outline(x, fz, n=n)))
         parts.append(Part("wing_main", self.wing_outline(x, +1, fz, max_step)))
         surface = np.vstack([p.outline for p in parts])
         return Section(x=x, surface=surface, floor_z=fz, parts=tuple(parts))

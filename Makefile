@@ -1,0 +1,40 @@
+# crossgauge: `make demo` and `make test` set everything up on a fresh Debian machine
+# (bare Python, root or sudo, the package registries) and then run.
+PY      ?= python3
+VENV    := .venv
+BIN     := $(VENV)/bin
+# System programs: open3d needs libusb; the tests check our files with real peers
+# (LibreCAD under a virtual screen, admesh, PrusaSlicer, CloudCompare, pdftoppm).
+APT_PKGS := libusb-1.0-0 xvfb xauth librecad admesh prusa-slicer cloudcompare poppler-utils
+SUDO    := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+
+.PHONY: setup demo test bench clean
+setup: $(VENV)/.installed
+
+$(VENV)/.system:
+	@missing=$$(for p in $(APT_PKGS); do dpkg -s $$p >/dev/null 2>&1 || echo $$p; done); \
+	if [ -n "$$missing" ]; then \
+	  echo "installing system packages: $$missing"; \
+	  $(SUDO) apt-get update -qq && \
+	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq --no-install-recommends $$missing >/dev/null; \
+	fi
+	@mkdir -p $(VENV) && touch $@
+
+$(VENV)/.installed: pyproject.toml $(VENV)/.system
+	@[ -x $(BIN)/python ] || $(PY) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q -e ".[test]"
+	@touch $@
+
+demo: setup
+	$(BIN)/crossgauge model optimisation/ref.json -o out/ref/crossing.stl --force
+	$(BIN)/crossgauge make-templates optimisation/ref.json -o out/ref/templates --force
+
+test: setup
+	$(BIN)/python -m pytest -q
+
+bench: setup
+	@for b in bench/bench_*.py; do echo "== $$b"; $(BIN)/python $$b || exit 1; done
+
+clean:
+	rm -rf out $(VENV)
