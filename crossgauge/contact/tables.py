@@ -1,0 +1,368 @@
+"""Contact tables: precomputed rigid wheel-rail contact geometry over (axle x, lateral y).
+
+A `ContactTable` holds, for a grid of axle positions x (mm, crossing frame) and lateral
+wheelset displacements y (mm), up to P potential contact patches found by
+`crossgauge.contact.search` with the wheel's roundness taken into account. The dynamics
+looks the table up with `query(x, y)` (bilinear in x and y, vectorised) and computes the
+normal force per patch from the penetration z_touch − z_wheel (Hertz, c_h from curv_A,
+curv_B).
+
+Conventions (all lengths mm, angles rad, curvatures 1/mm)
+---------------------------------------------------------
+* Frame: the crossing's (x along the main line from TP, y lateral with 0 at the nose's
+  main gauge line and + towards the main-route wing rail, z up, 0 at the nominal running
+  surface). For a plain rail (`plain_rail_table`) the same wheel-local frame: y = 0 at
+  the rail's gauge point (14 mm below its top), + towards the field side, z = 0 at the
+  rail top.
+* Table y = lateral wheelset displacement y_w, positive towards the wheel's FIELD side
+  (away from its flange, the crossing's +y). The wheel's taping line then lies at
+  y = Y_TAPING_CENTRED + y_w = 32.5 + y_w (see search.py for the derivation). The
+  dynamics must pass +y_w for the crossing-side wheel and the sign-flipped track
+  displacement for the opposite wheel if its field side points the other way.
+* z_touch: the wheel height at which the patch just touches, given as axle height minus
+  r0 (a wheel whose taping-line circle stands on z = 0 has z_touch 0 on a flat rail at
+  z = 0). Rigid penetration for a wheel whose axle is at r0 + z_w: z_touch − z_w (> 0 in
+  contact), normal approach δ ≈ (z_touch − z_w)·cos(gamma).
+* gamma: contact angle, atan of the common tangent's slope dz/dy; positive when the
+  surface rises towards the field side (tread cone, flange root, flange flank ≈ +70°).
+* rolling_radius = r0 + F(s_wheel); x_contact = contact x minus axle x (> 0 ahead of the
+  axle, i.e. in the direction of travel +x); y_rail, z_rail: contact point on the rail;
+  s_wheel: S of the contact point on the wheel profile.
+* curv_A, curv_B: Hertz gap coefficients A (rolling) and B (lateral) of REFERENCE
+  section 3, clamped to >= CURV_MIN (search.CURV_MIN) so they stay usable.
+* valid: False where Hertz is outside its validity (conformal A or B <= 0 before the
+  clamp, curvature changing strongly within the patch, edge contact).
+* present: False where that patch slot has no contact; there z_touch = Z_ABSENT (far
+  below any wheel) and the other fields copy the nearest present cell of the same slot
+  (so an interpolation across the boundary stays finite). A patch that appears between
+  two grid nodes is seen by `query` with a z_touch pulled down towards Z_ABSENT: keep
+  the grid fine where patches appear near contact.
+
+Patch slots (consistent over the whole table, decided by where the contact lies):
+* ParametricCrossing: slot 0 = main-route wing rail (y_rail >= its gauge line − 1 mm,
+  before the nose exists: every rail contact), slot 1 = nose (x_c >= x_tip and
+  −1 <= y_rail <= w(x_c) + 1). Contacts on the diverging wing rail or the flangeway floor
+  are dropped (counted in meta["n_dropped"]).
+* SlicedCrossing (no parts): by lateral ordering. Two or more contacts: the one with the
+  largest y_rail is the wing rail (slot 0), the next the nose (slot 1). A single contact
+  is the nose if the section has a flangeway (a point more than 20 mm below the contact)
+  at larger y within 80 mm, else the wing rail.
+* Plain rail: slot 0 = the highest contact (the one nearest to touching). With
+  max_patches = 2, slot 0 = contacts on the crown side (y_rail > y_corner, the R80/R13
+  joint, about 10 mm from the gauge line), slot 1 = gauge corner / flange contacts.
+* With max_patches = 1 a crossing table keeps only the highest contact in slot 0.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import time
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import CrossgaugeError
+
+__all__ = [
+    "ContactTable",
+    "FIELDS",
+    "BOOL_FIELDS",
+    "Z_ABSENT",
+    "build_contact_table",
+    "plain_rail_table",
+    "table_cache_key",
+    "ContactTableError",
+]
+
+#: Float fields of a table, each (nx, ny, P), in this fixed order (also the file order).
+FIELDS = (
+    "z_touch",  # mm, axle height above r0 at first touch
+    "gamma",  # rad, contact angle
+    "rolling_radius",  # mm
+    "x_contact",  # mm, contact x − axle x
+    "y_rail",  # mm, contact y on the rail
+    "z_rail",  # mm, contact z on the rail
+    "s_wheel",  # mm, contact S on the wheel profile
+    "curv_A",  # 1/mm, Hertz A (rolling)
+    "curv_B",  # 1/mm, Hertz B (lateral)
+)
+#: Boolean fields, each (nx, ny, P).
+BOOL_FIELDS = ("valid", "present")
+
+#: z_touch (mm) written where a patch slot is empty: far below any wheel.
+Z_ABSENT = -50.0
+
+_ZIP_DATE = (1980, 1, 1, 0, 0, 0)  # fixed zip entry time: identical bytes for identical tables
+
+
+class ContactTableError(CrossgaugeError):
+    """A contact table file is missing, unreadable or of another format version."""
+
+
+def table_cache_key(crossing_hash: str, wheel_name: str, x_grid, y_grid, r0: float,
+                    max_patches: int, extra: str = "") -> str:
+    """16 hex digits identifying a table: crossing hash + wheel + grids + r0 + slots."""
+    h = hashlib.sha256()
+    h.update(f"{crossing_hash}|{wheel_name}|{float(r0)!r}|{int(max_patches)}|{extra}".encode())
+    h.update(np.ascontiguousarray(x_grid, dtype="<f8").tobytes())
+    h.update(np.ascontiguousarray(y_grid, dtype="<f8").tobytes())
+    return h.hexdigest()[:16]
+
+
+@dataclass
+class ContactTable:
+    """Rigid contact geometry on a grid, P patch slots.
+
+    x_grid : (nx,) float, mm, axle x, strictly increasing.
+    y_grid : (ny,) float, mm, lateral wheelset displacement y_w, strictly increasing.
+    z_touch, gamma, rolling_radius, x_contact, y_rail, z_rail, s_wheel, curv_A, curv_B :
+        (nx, ny, P) float64 (units in the module docstring).
+    valid, present : (nx, ny, P) bool.
+    meta : JSON-able dict: "crossing", "crossing_hash", "wheel", "r0", "patch_names",
+        "y_taping_centred", "key", search parameters, "n_dropped", "build_s".
+    """
+
+    x_grid: np.ndarray
+    y_grid: np.ndarray
+    z_touch: np.ndarray
+    gamma: np.ndarray
+    rolling_radius: np.ndarray
+    x_contact: np.ndarray
+    y_rail: np.ndarray
+    z_rail: np.ndarray
+    s_wheel: np.ndarray
+    curv_A: np.ndarray
+    curv_B: np.ndarray
+    valid: np.ndarray
+    present: np.ndarray
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def n_patches(self) -> int:
+        return int(self.z_touch.shape[2])
+
+    @property
+    def patch_names(self) -> tuple[str, ...]:
+        return tuple(self.meta.get("patch_names", [f"patch{i}" for i in range(self.n_patches)]))
+
+    @property
+    def key(self) -> str:
+        return str(self.meta.get("key", ""))
+
+    # --- lookup ---
+    def _weights(self, grid, q):
+        """Index i and weight t of the bracketing cell, clamped to the grid ends."""
+        if len(grid) == 1:
+            z = np.zeros(np.shape(q), dtype=int)
+            return z, np.zeros(np.shape(q))
+        qc = np.clip(q, grid[0], grid[-1])
+        i = np.clip(np.searchsorted(grid, qc, side="right") - 1, 0, len(grid) - 2)
+        t = (qc - grid[i]) / (grid[i + 1] - grid[i])
+        return i, t
+
+    def query(self, x, y) -> dict:
+        """Per-patch values at axle x (mm) and wheelset lateral y (mm), bilinear.
+
+        x, y : float or array_like (broadcast together), shape Q. Outside the grid the
+        values at the nearest grid edge are returned (no extrapolation).
+        Returns a dict: every name in FIELDS -> array Q + (P,) (float); "valid" and
+        "present" -> bool arrays Q + (P,), True where the bilinear weight of the valid
+        (present) corners is at least 1/2. Scalar x, y give arrays of shape (P,).
+        """
+        xq, yq = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+        i, tx = self._weights(self.x_grid, xq)
+        j, ty = self._weights(self.y_grid, yq)
+        i1 = np.minimum(i + 1, len(self.x_grid) - 1)
+        j1 = np.minimum(j + 1, len(self.y_grid) - 1)
+        w00 = ((1 - tx) * (1 - ty))[..., None]
+        w10 = (tx * (1 - ty))[..., None]
+        w01 = ((1 - tx) * ty)[..., None]
+        w11 = (tx * ty)[..., None]
+        out = {}
+        for name in FIELDS:
+            a = getattr(self, name)
+            out[name] = w00 * a[i, j] + w10 * a[i1, j] + w01 * a[i, j1] + w11 * a[i1, j1]
+        for name in BOOL_FIELDS:
+            a = getattr(self, name).astype(float)
+            v = w00 * a[i, j] + w10 * a[i1, j] + w01 * a[i, j1] + w11 * a[i1, j1]
+            out[name] = v >= 0.5
+        return out
+
+    # --- files ---
+    def save(self, path) -> Path:
+        """Write an .npz (zip of .npy) with deterministic bytes: fixed entry order, fixed
+        zip timestamps, meta as sorted-key JSON. Returns the path."""
+        path = Path(path)
+        entries = [("x_grid", self.x_grid), ("y_grid", self.y_grid)]
+        entries += [(n, getattr(self, n)) for n in FIELDS + BOOL_FIELDS]
+        meta = json.dumps(self.meta, sort_keys=True, default=_json_default)
+        entries.append(("meta", np.array(meta)))
+        entries.append(("format", np.array("crossgauge.contact_table/1")))
+        with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_STORED) as zf:
+            for name, arr in entries:
+                buf = io.BytesIO()
+                # np.ascontiguousarray would turn the 0-d meta string into 1-d
+                arr = np.asarray(arr)
+                arr = arr.copy(order="C") if arr.ndim else arr
+                np.lib.format.write_array(buf, arr, allow_pickle=False)
+                info = zipfile.ZipInfo(f"{name}.npy", date_time=_ZIP_DATE)
+                info.external_attr = 0o644 << 16
+                zf.writestr(info, buf.getvalue())
+        return path
+
+    @classmethod
+    def load(cls, path) -> "ContactTable":
+        """Read a table written by `save`. Raises ContactTableError on a bad file."""
+        path = Path(path)
+        if not path.exists():
+            raise ContactTableError(f"contact table {path} not found: build it with build_contact_table")
+        try:
+            with np.load(path, allow_pickle=False) as f:
+                fmt = str(f["format"])
+                if fmt != "crossgauge.contact_table/1":
+                    raise ContactTableError(
+                        f"{path}: format {fmt!r} is not crossgauge.contact_table/1: rebuild the table")
+                kw = {n: np.array(f[n]) for n in ("x_grid", "y_grid") + FIELDS + BOOL_FIELDS}
+                meta = json.loads(str(f["meta"]))
+        except ContactTableError:
+            raise
+        except Exception as exc:  # zip/npy errors of a damaged or foreign file
+            raise ContactTableError(f"{path}: not a readable contact table ({exc}): delete it and rebuild") from exc
+        return cls(meta=meta, **kw)
+
+
+def _json_default(o):
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(f"not JSON-serialisable: {type(o)}")
+
+
+def _fill_absent(arr: np.ndarray, present: np.ndarray) -> None:
+    """In place: copy into absent cells of each slot the nearest present cell's value
+    (along y first, then along x), so interpolation next to a boundary stays finite."""
+    nx, ny, P = arr.shape
+    for p in range(P):
+        a, m = arr[:, :, p], present[:, :, p]
+        if not m.any():
+            a[:] = 0.0
+            continue
+        # along y within each x row
+        rows_with = m.any(axis=1)
+        jj = np.arange(ny)
+        for i in np.nonzero(rows_with)[0]:
+            idx = np.nonzero(m[i])[0]
+            nearest = idx[np.clip(np.searchsorted(idx, jj), 0, len(idx) - 1)]
+            left = idx[np.clip(np.searchsorted(idx, jj) - 1, 0, len(idx) - 1)]
+            pick = np.where(np.abs(left - jj) <= np.abs(nearest - jj), left, nearest)
+            a[i] = a[i, pick]
+        # rows with nothing: copy the nearest row that has something
+        idx = np.nonzero(rows_with)[0]
+        for i in np.nonzero(~rows_with)[0]:
+            k = idx[np.argmin(np.abs(idx - i))]
+            a[i] = a[k]
+
+
+def _assemble(x_grid, y_grid, cells, max_patches, meta) -> ContactTable:
+    """cells[i][j] = list of (slot, ContactPoint) -> ContactTable."""
+    nx, ny, P = len(x_grid), len(y_grid), max_patches
+    arrs = {n: np.zeros((nx, ny, P)) for n in FIELDS}
+    valid = np.zeros((nx, ny, P), dtype=bool)
+    present = np.zeros((nx, ny, P), dtype=bool)
+    for i in range(nx):
+        for j in range(ny):
+            for slot, c in cells[i][j]:
+                present[i, j, slot] = True
+                valid[i, j, slot] = c.valid
+                for n in FIELDS:
+                    arrs[n][i, j, slot] = getattr(c, n)
+    for n in FIELDS:
+        if n != "z_touch":
+            _fill_absent(arrs[n], present)
+    arrs["z_touch"][~present] = Z_ABSENT
+    return ContactTable(x_grid=np.asarray(x_grid, dtype=float), y_grid=np.asarray(y_grid, dtype=float),
+                        valid=valid, present=present, meta=meta, **arrs)
+
+
+def _check_grid(name, g):
+    g = np.asarray(g, dtype=float).reshape(-1)
+    if g.size < 1 or not np.all(np.isfinite(g)) or np.any(np.diff(g) <= 0):
+        raise ValueError(f"{name} must be a non-empty, strictly increasing finite grid (mm)")
+    return g
+
+
+def build_contact_table(crossing, wheel, x_grid_mm, y_grid_mm, r0=460.0, max_patches=2,
+                        progress=None, **search_kw) -> ContactTable:
+    """Contact table of `wheel` on `crossing` (see the module docstring for conventions).
+
+    crossing : ParametricCrossing or SlicedCrossing (crossgauge.geometry.load_crossing),
+        or anything `search.rail_surface` accepts.
+    wheel : wheel Profile (kind "wheel"), a wheel name ("S1002", "HIT-standin") or a
+        prepared `search.Wheel`.
+    x_grid_mm : (nx,) axle positions (mm), increasing.  y_grid_mm : (ny,) lateral wheelset
+        displacements (mm), increasing.
+    r0 : nominal rolling radius (mm) at the taping line.
+    max_patches : P, number of patch slots (2: wing rail and nose).
+    progress : optional callable(i_done, nx) called after every x row.
+    search_kw : passed to `search.ContactSearch` (ds, dxi, xi_max, smooth_mm, merge_mm).
+    Returns a ContactTable with arrays (nx, ny, P).
+    """
+    from .search import ContactSearch, rail_surface
+
+    t0 = time.perf_counter()
+    xg = _check_grid("x_grid_mm", x_grid_mm)
+    yg = _check_grid("y_grid_mm", y_grid_mm)
+    surf = rail_surface(crossing)
+    cs = ContactSearch(surf, wheel, r0=r0, y_w_range=(yg[0], yg[-1]),
+                       x_range=(xg[0], xg[-1]), **search_kw)
+    cells = []
+    n_dropped = 0
+    for i, xa in enumerate(xg):
+        row = []
+        for pts in cs.search_row(float(xa), yg):
+            slots, dropped = surf.assign_slots(pts, max_patches)
+            n_dropped += dropped
+            row.append(slots)
+        cells.append(row)
+        if progress is not None:
+            progress(i + 1, len(xg))
+    wname = cs.wheel.name
+    meta = {
+        "crossing": getattr(surf, "name", ""),
+        "crossing_hash": surf.hash,
+        "wheel": wname,
+        "r0": float(r0),
+        "patch_names": list(surf.patch_names(max_patches)),
+        "y_taping_centred": cs.y_taping,
+        "search": cs.params(),
+        "n_dropped": int(n_dropped),
+        "key": table_cache_key(surf.hash, wname, xg, yg, r0, max_patches,
+                               json.dumps(cs.params(), sort_keys=True)),
+    }
+    table = _assemble(xg, yg, cells, max_patches, meta)
+    table.meta["build_s"] = round(time.perf_counter() - t0, 3)
+    return table
+
+
+def plain_rail_table(rail_name="54E1", wheel="S1002", y_grid=None, inclination=1 / 40,
+                     r0=460.0, max_patches=1, **search_kw) -> ContactTable:
+    """Contact table of a wheel on a plain rail (uniform along x), e.g. the opposite wheel
+    on its stock rail. The x grid is the single point x = 0 (query clamps any x to it).
+
+    rail_name : "54E1", "60E1", a rail Profile or a rail profile file.
+    y_grid : (ny,) lateral wheelset displacements (mm); default −10..10 every 0.5 mm.
+    inclination : rail cant (dimensionless, e.g. 1/40; 0 for an upright rail).
+    max_patches : 1 (the highest contact) or 2 (crown side, gauge corner side).
+    """
+    from .search import PlainRailSurface
+
+    surf = PlainRailSurface(rail_name, inclination=inclination)
+    if y_grid is None:
+        y_grid = np.arange(-10.0, 10.0 + 1e-9, 0.5)
+    return build_contact_table(surf, wheel, np.array([0.0]), y_grid, r0=r0,
+                               max_patches=max_patches, **search_kw)
