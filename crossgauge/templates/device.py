@@ -37,10 +37,14 @@ class Device(BaseModel):
     side_margin_mm: float = Field(default=15.0, ge=2.0, le=200.0)
     band_max_slope: float = Field(default=1.0, gt=0.0, le=5.0)
     band_depth_mm: float = Field(default=25.0, gt=0.0, le=80.0)
-    edge_tolerance_mm: float = Field(default=0.005, gt=0.0, le=0.1)
+    edge_tolerance_mm: float = Field(default=0.01, gt=0.0, le=0.1)
+    edge_land_mm: float = Field(default=0.5, gt=0.0, le=20.0)
+    edge_relief_mm: float = Field(default=2.0, ge=0.5, le=10.0)
 
     @model_validator(mode="after")
     def _fits(self):
+        if self.edge_land_mm > self.plate_thickness_mm:
+            raise ValueError("edge_land_mm must not exceed plate_thickness_mm")
         if self.last_station_mm <= self.first_station_mm:
             raise ValueError("last_station_mm must be greater than first_station_mm")
         span = self.last_station_mm - self.first_station_mm + self.plate_thickness_mm

@@ -8,12 +8,31 @@ GUIDs) so the same input gives the same bytes.
 
 from __future__ import annotations
 
+import functools
 import io
 from pathlib import Path
 
 import numpy as np
 
 from .._io import atomic_write_bytes
+
+def _deterministic(writer):
+    """Run a DXF writer with ezdxf's fixed metadata (dates, GUIDs, version stamps), which
+    ezdxf stamps both when a document is created and when it is written."""
+
+    @functools.wraps(writer)
+    def run(*args, **kwargs):
+        import ezdxf
+
+        prev = ezdxf.options.write_fixed_meta_data_for_testing
+        ezdxf.options.write_fixed_meta_data_for_testing = True
+        try:
+            return writer(*args, **kwargs)
+        finally:
+            ezdxf.options.write_fixed_meta_data_for_testing = prev
+
+    return run
+
 
 LAYERS = {"CUT": 1, "ENGRAVE": 5, "MARKS": 3}  # ACI colours: red cut, blue engrave, green marks
 
@@ -59,21 +78,15 @@ def _add_plate(msp, plate, outline: np.ndarray, offset=(0.0, 0.0), r12=False) ->
 
 
 def _save(doc, path: Path) -> None:
-    import ezdxf
-
     auditor = doc.audit()
     if auditor.has_errors:
         raise RuntimeError(f"DXF audit failed for {path.name}: {auditor.errors}")
-    prev = ezdxf.options.write_fixed_meta_data_for_testing
-    ezdxf.options.write_fixed_meta_data_for_testing = True
-    try:
-        stream = io.StringIO()
-        doc.write(stream)
-    finally:
-        ezdxf.options.write_fixed_meta_data_for_testing = prev
+    stream = io.StringIO()
+    doc.write(stream)
     atomic_write_bytes(path, stream.getvalue().encode(doc.output_encoding))
 
 
+@_deterministic
 def write_plate_dxf(plate, outline: np.ndarray, path: Path, r12: bool = False) -> None:
     """One plate in its station's design frame: DXF X = y (mm), DXF Y = z (mm)."""
     doc = _new_doc(r12)
@@ -93,6 +106,7 @@ def nest(sizes: list[tuple[float, float]], sheet_width: float, gap: float) -> li
     return offsets
 
 
+@_deterministic
 def write_sheet_dxf(plates, outlines, path: Path, sheet_width: float = 1500.0,
                     gap: float = 10.0, r12: bool = False) -> list[tuple[float, float]]:
     """All plates nested on one sheet (width mm), the sheet border on MARKS."""
@@ -110,6 +124,7 @@ def write_sheet_dxf(plates, outlines, path: Path, sheet_width: float = 1500.0,
     return offs
 
 
+@_deterministic
 def write_bar_dxf(outline: np.ndarray, stations, plates, path: Path, r12: bool = False) -> None:
     """The bar in side view: DXF X = x along the crossing (mm), DXF Y = z (mm)."""
     doc = _new_doc(r12)

@@ -1,9 +1,12 @@
 """The working edge of one template: where it follows the crossing and where it bridges.
 
-A plate of thickness t stands with its measuring face at the station x_s and its body
-over [x_s - t, x_s]. Its edge must not cut into the crossing anywhere under that
-thickness, so it follows the upper envelope of the sections over the thickness. Where
-that envelope equals the section at the measuring face (within `edge_tolerance_mm`), the
+A plate stands with its measuring face at the station x_s and its body over
+[x_s - t, x_s]. Its working edge is a knife edge: full depth only over a land of
+`edge_land_mm` at the measuring face, relieved `edge_relief_mm` higher behind it. The
+land must not cut into the crossing anywhere under it, so the edge follows the upper
+envelope of the sections over the land (a wing rail runs at 1:N to the plate, so under a
+thick plate its gauge side would stand higher than at the face). Where that envelope
+equals the section at the measuring face (within `edge_tolerance_mm`), the
 surface is gentle (no steeper than `band_max_slope`) and not deep in a flangeway, the
 edge follows the design exactly: that is the measured band, where a crew reads voids.
 Everywhere else (flangeways, steep gauge faces, the outer sides) the edge bridges
@@ -54,7 +57,7 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
 
 def working_edge(crossing, x: float, device) -> WorkingEdge:
     """Compute the working edge of the template at station x (mm)."""
-    t = device.plate_thickness_mm
+    t = device.edge_land_mm
     face = crossing.section(x, max_step=0.25)
     y0, y1 = face.y_range
     n = int(np.floor((y1 - y0) / DY))

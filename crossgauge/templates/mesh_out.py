@@ -8,19 +8,29 @@ from __future__ import annotations
 import numpy as np
 
 
-def plate_solid(outline: np.ndarray, thickness: float):
-    """Plate in its printable frame: X = y (mm), Y = z (mm), Z = 0..thickness."""
+def plate_solid(outline: np.ndarray, device):
+    """Plate in its printable frame: X = y (mm), Y = z (mm), Z = 0..thickness.
+
+    The measuring face lies on Z = 0 (the print bed): the full outline over the land
+    Z in [0, land], then the outline relieved by `edge_relief_mm` above the working edge
+    (the outline intersected with itself moved up) over the rest of the thickness.
+    """
     import manifold3d as mf
 
+    land, t = device.edge_land_mm, device.plate_thickness_mm
     cs = mf.CrossSection([np.ascontiguousarray(outline, dtype=np.float64)], mf.FillRule.Positive)
-    return mf.Manifold.extrude(cs, thickness)
+    solid = mf.Manifold.extrude(cs, land)
+    if t > land:
+        relieved = cs ^ cs.translate((0.0, device.edge_relief_mm))
+        solid = solid + mf.Manifold.extrude(relieved, t - land).translate((0.0, 0.0, land))
+    return solid
 
 
-def plate_in_place(outline: np.ndarray, thickness: float, x_face: float):
-    """Plate in the design frame: body over x in [x_face - t, x_face]."""
-    solid = plate_solid(outline, thickness)
-    # (X, Y, Z) -> (x, y, z) = (Z + x_face - t, X, Y)
-    m = [[0.0, 0.0, 1.0, x_face - thickness], [1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]]
+def plate_in_place(outline: np.ndarray, device, x_face: float):
+    """Plate in the design frame: measuring face at x_face, body over [x_face - t, x_face]."""
+    solid = plate_solid(outline, device)
+    # (X, Y, Z) -> (x, y, z) = (x_face - Z, X, Y); a mirror, which manifold3d re-winds.
+    m = [[0.0, 0.0, -1.0, x_face], [1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]]
     return solid.transform(m)
 
 

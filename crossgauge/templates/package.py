@@ -63,13 +63,14 @@ def make_templates(crossing, device, out_dir: Path, *, inputs: dict, force: bool
             if kerf:
                 files["dxf_kerf"] = f"{p.stem}{kerf_tag}{ext}.dxf"
                 write_plate_dxf(p, kerf_offset(p.outline, device.kerf_mm), stage / files["dxf_kerf"], r12=r12)
-            write_mesh(plate_solid(p.outline, device.plate_thickness_mm), stage / files["stl"])
+            write_mesh(plate_solid(p.outline, device), stage / files["stl"])
             w, h = p.size
             entries.append({
                 "id": p.id,
                 "number": p.number,
                 "x_mm": _r(p.x),
-                "measuring_face": "+x face of the plate; the plate body spans [x - t, x]",
+                "measuring_face": "the plate face towards +x at the station; body over [x - t, x], "
+                                  "knife edge: land and relief as in the device",
                 "bands_mm": [_r(b) for b in p.edge.bands],
                 "bridges_z_mm": _r(p.edge.bridges),
                 "plate_width_mm": _r(w, 2),
@@ -91,7 +92,7 @@ def make_templates(crossing, device, out_dir: Path, *, inputs: dict, force: bool
         import manifold3d as mf
 
         bodies = [bar_in_place(bar, device)] + [
-            plate_in_place(p.outline, device.plate_thickness_mm, p.x) for p in plates
+            plate_in_place(p.outline, device, p.x) for p in plates
         ]
         write_mesh(mf.Manifold.batch_boolean(bodies, mf.OpType.Add), stage / "assembly.stl")
         manifest = {
