@@ -13,7 +13,7 @@ from .._io import atomic_write_bytes
 
 def _plan(ax, crossing, device, plates):
     x0, x1 = device.bar_x_range
-    xs = np.linspace(max(x0, crossing.x_extent[0]), min(x1, crossing.x_extent[1]), 400)
+    xs = np.linspace(max(x0, crossing.x_extent[0]), min(x1, crossing.x_extent[1]), 160)
     # Running edges from the sections themselves: where the surface is within 14 mm of
     # its highest point (the gauge-line level), each rising and falling edge.
     edges = []
@@ -23,8 +23,8 @@ def _plan(ax, crossing, device, plates):
         top = z >= np.nanmax(z) - 14.0
         d = np.diff(top.astype(int))
         edges.append(np.concatenate([y[1:][d == 1], y[:-1][d == -1]]))
-    for x, ys in zip(xs, edges):
-        ax.plot(np.full(len(ys), x), ys, ",", color="0.3")
+    px = np.concatenate([np.full(len(ys), x) for x, ys in zip(xs, edges)])
+    ax.plot(px, np.concatenate(edges), ".", ms=1.0, color="0.3", label="running edges")
     ax.fill_between([x0, x1], device.bar_y_mm - device.bar_thickness_mm / 2,
                     device.bar_y_mm + device.bar_thickness_mm / 2, color="tab:blue", alpha=0.5,
                     label=f"bar {device.bar_length_mm:.0f} x {device.bar_height_mm:.0f} x "
@@ -58,9 +58,22 @@ def _profile(ax, plate, outline, crossing, device):
     ax.annotate("", (yl, device.datum_height_mm + 6), (yr, device.datum_height_mm + 6),
                 arrowprops=dict(arrowstyle="<->", lw=0.5))
     ax.text(0.5 * (yl + yr), device.datum_height_mm + 8, f"{w:.1f}", fontsize=6, ha="center")
-    ax.tick_params(labelsize=5)
+    # Dimensions instead of axes (axes ticks cost most of the drawing time): the plate
+    # height at its left end, the bar notch position from the gauge line y = 0, the datum.
+    zl = float(o[0, 1])
+    ax.annotate("", (yl - 6, zl), (yl - 6, device.datum_height_mm), arrowprops=dict(arrowstyle="<->", lw=0.5))
+    ax.text(yl - 8, 0.5 * (zl + device.datum_height_mm), f"{device.datum_height_mm - zl:.1f}",
+            fontsize=6, ha="right", va="center", rotation=90)
+    ax.plot([0, 0], [device.datum_height_mm - 8, device.datum_height_mm + 2], color="tab:blue", lw=0.6)
+    ax.text(0, device.datum_height_mm + 2, "y=0", fontsize=5, ha="center", va="bottom", color="tab:blue")
+    ax.text(device.bar_y_mm, device.datum_height_mm - device.bar_height_mm / 2 - 3,
+            f"bar at y={device.bar_y_mm:g}", fontsize=5, ha="center", va="top")
+    ax.plot([yr - 50, yr], [s.floor_z - 5] * 2, color="k", lw=1.5)
+    ax.text(yr - 25, s.floor_z - 7, "50 mm", fontsize=5, ha="center", va="top")
+    ax.set_axis_off()
     ax.set_aspect("equal")
-    ax.set_ylim(min(s.floor_z, plate.edge.z_min) - 10, device.datum_height_mm + 16)
+    ax.set_ylim(min(s.floor_z, plate.edge.z_min) - 14, device.datum_height_mm + 16)
+    ax.set_xlim(yl - 22, yr + 4)
 
 
 def write_drawing(crossing, device, plates, outlines, manifest: dict, pdf: Path, png: Path):

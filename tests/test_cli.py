@@ -1,0 +1,84 @@
+"""The command line as a user meets it: exit codes, one-line errors, nothing lost."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from conftest import REPO
+
+REF = str(REPO / "optimisation" / "ref.json")
+
+
+def run(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "crossgauge", *args], capture_output=True,
+                          text=True, cwd=cwd, timeout=300)
+
+
+def test_version_and_help_with_examples():
+    r = run("--version")
+    assert r.returncode == 0 and r.stdout.startswith("crossgauge ")
+    for cmd in ("model", "make-templates"):
+        r = run(cmd, "--help")
+        assert r.returncode == 0 and "Example:" in r.stdout
+
+
+def _one_line_error(r):
+    assert r.returncode == 2
+    lines = [l for l in r.stderr.splitlines() if l.strip()]
+    assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
+    return lines[0]
+
+
+def test_existing_output_folder_is_kept_without_force(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "notes.txt").write_text("crew notes")
+    msg = _one_line_error(run("make-templates", REF, "-o", str(out)))
+    assert "--force" in msg
+    assert [p.name for p in out.iterdir()] == ["notes.txt"]
+    assert (out / "notes.txt").read_text() == "crew notes"
+
+
+def test_force_replaces_only_when_complete(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "old.txt").write_text("x")
+    r = run("make-templates", REF, "-o", str(out), "--force")
+    assert r.returncode == 0, r.stderr
+    assert (out / "manifest.json").exists() and not (out / "old.txt").exists()
+    assert not list(tmp_path.glob(".*part"))  # no staging folder left behind
+
+
+def test_bad_design_field_names_the_field_and_writes_nothing(tmp_path):
+    data = json.loads((REPO / "optimisation" / "ref.json").read_text())
+    data["flangeway_width"] = 5
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(data))
+    out = tmp_path / "out"
+    msg = _one_line_error(run("make-templates", str(bad), "-o", str(out)))
+    assert "flangeway_width" in msg and "5" in msg
+    assert not out.exists()
+
+
+def test_unreadable_slice_file_is_a_one_line_error(tmp_path):
+    bad = tmp_path / "broken.slcs"
+    bad.write_text("% not a slice file\n 12 x y\n")
+    _one_line_error(run("model", str(bad), "-o", str(tmp_path / "m.stl")))
+    _one_line_error(run("model", str(tmp_path / "missing.json"), "-o", str(tmp_path / "m.stl")))
+    _one_line_error(run("model", REF, "-o", str(tmp_path / "m.obj")))
+    assert not (tmp_path / "m.stl").exists()
+
+
+@pytest.mark.parametrize("suffix", [".stl", ".ply"])
+def test_model_writes_a_watertight_mesh(tmp_path, suffix):
+    import trimesh
+
+    out = tmp_path / f"crossing{suffix}"
+    r = run("model", REF, "-o", str(out))
+    assert r.returncode == 0, r.stderr
+    mesh = trimesh.load(out)
+    assert mesh.is_watertight and mesh.volume > 0
+    assert mesh.bounds[0][0] == pytest.approx(-1325.0) and mesh.bounds[1][0] == pytest.approx(1350.0)
+    _one_line_error(run("model", REF, "-o", str(out)))  # exists: needs --force
