@@ -1,0 +1,207 @@
+"""`simulate`: one wheelset passage over a crossing → time series (`SimulationResult`).
+
+Boundary units: mm, N, MPa, s outside; SI inside the model (crossgauge.dynamics.model).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from crossgauge.dynamics.irregularities import rail_offsets, resolve_irregularities
+from crossgauge.dynamics.model import PATCH_NAMES, Model, PreparedTable
+from crossgauge.dynamics.integrate import rk4
+from crossgauge.dynamics.scenario import Scenario, load_scenario
+
+__all__ = ["SimulationResult", "simulate", "crossing_tables", "CACHE_DIR"]
+
+CACHE_DIR = Path.home() / ".cache" / "crossgauge" / "tables"
+
+
+@dataclass
+class SimulationResult:
+    """Time series of one passage; T samples (every time step), 3 patch columns
+    (`patch_names`: wing rail, nose, opposite stock rail).
+
+    t : (T,) s.  x_mm : (T,) axle position from TP, mm.
+    normal_force_n, fx_n, fy_n : (T, 3) N (creep forces on the wheel, contact frame).
+    xi, eta : (T, 3) creepages (-).  phi_per_mm : (T, 3) spin creepage, 1/mm.
+    a_mm, b_mm : (T, 3) Hertz semi-axes (rolling, lateral), mm (0 out of contact).
+    pressure_mpa : (T, 3) S = 3N/(2πab), MPa.  wear_n : (T, 3) W = |Fx ξ| + |Fy η|, N.
+    gamma_rad, y_rail_mm, x_contact_mm, s_wheel_mm : (T, 3) contact geometry.
+    in_contact, hertz_valid : (T, 3) bool.
+    wheel_z_mm : (T,) crossing-wheel axle height above r0 (the wheel's vertical path), mm.
+    opposite_wheel_z_mm, rail_z_mm, sleeper_z_mm : (T,) mm.
+    lateral_mm : (T,) wheelset lateral displacement (crossing frame +y), mm.
+    yaw_rad, spin_rad_s : (T,).  lateral_force_n : (T,) total lateral contact force, N.
+    meta : dict (scenario, speed_kmh, dt_s, table keys, run time, irregularities).
+    """
+
+    t: np.ndarray
+    x_mm: np.ndarray
+    normal_force_n: np.ndarray
+    fx_n: np.ndarray
+    fy_n: np.ndarray
+    xi: np.ndarray
+    eta: np.ndarray
+    phi_per_mm: np.ndarray
+    a_mm: np.ndarray
+    b_mm: np.ndarray
+    pressure_mpa: np.ndarray
+    wear_n: np.ndarray
+    gamma_rad: np.ndarray
+    y_rail_mm: np.ndarray
+    x_contact_mm: np.ndarray
+    s_wheel_mm: np.ndarray
+    in_contact: np.ndarray
+    hertz_valid: np.ndarray
+    wheel_z_mm: np.ndarray
+    opposite_wheel_z_mm: np.ndarray
+    rail_z_mm: np.ndarray
+    sleeper_z_mm: np.ndarray
+    lateral_mm: np.ndarray
+    yaw_rad: np.ndarray
+    spin_rad_s: np.ndarray
+    lateral_force_n: np.ndarray
+    patch_names: tuple = PATCH_NAMES
+    meta: dict = field(default_factory=dict)
+
+
+def _wheel_name(wheel) -> str:
+    if isinstance(wheel, str):
+        return wheel.strip()
+    return str(getattr(wheel, "name", "") or "wheel")
+
+
+def crossing_tables(crossing, wheel, sc: Scenario, cache_dir=CACHE_DIR, progress=None):
+    """(crossing table, plain stock-rail table) for the wheel, cached as .npz in
+    cache_dir keyed by crossing.hash + wheel + grids (x over crossing.x_extent)."""
+    from crossgauge.contact.tables import (ContactTable, build_contact_table, plain_rail_table,
+                                           table_cache_key)
+
+    x0, x1 = crossing.x_extent
+    xg = np.arange(math.ceil(x0), math.floor(x1) + 1e-9, sc.table_dx)
+    yg = np.arange(sc.table_y_min, sc.table_y_max + 1e-9, sc.table_dy)
+    r0 = sc.r0 * 1000.0
+    wname = _wheel_name(wheel)
+    cache = Path(cache_dir)
+    key_c = table_cache_key(crossing.hash, wname, xg, yg, r0, 2)
+    key_p = table_cache_key("plain-54E1-1:40", wname, np.array([0.0]), yg, r0, 1)
+    out = []
+    for key, build in ((key_c, lambda: build_contact_table(crossing, wheel, xg, yg, r0=r0,
+                                                           progress=progress)),
+                       (key_p, lambda: plain_rail_table("54E1", wheel, y_grid=yg, r0=r0))):
+        f = cache / f"{key}.npz"
+        if f.exists():
+            try:
+                out.append(ContactTable.load(f))
+                continue
+            except Exception:
+                pass  # damaged cache file: rebuild it below
+        tab = build()
+        try:
+            cache.mkdir(parents=True, exist_ok=True)
+            tmp = f.with_suffix(".tmp.npz")
+            tab.save(tmp)
+            tmp.replace(f)
+        except OSError:
+            pass  # a read-only cache only costs the rebuild next time
+        out.append(tab)
+    return out[0], out[1]
+
+
+def run_model(sc: Scenario, table, opp_table, irregularity=None, start_x_mm=None,
+              end_x_mm=None, progress=None, state0=None) -> SimulationResult:
+    """Integrate the model over [start, end] with given tables (ContactTable-like);
+    the lower-level entry used by `simulate` and the validation tests."""
+    t_run = time.perf_counter()
+    irrs = resolve_irregularities(irregularity)
+    start = sc.start_x * 1000.0 if start_x_mm is None else float(start_x_mm)
+    if irrs and start_x_mm is None:
+        start = min(start, min(i.x_start_mm for i in irrs) - sc.lead_in * 1000.0)
+    end = sc.end_x * 1000.0 if end_x_mm is None else float(end_x_mm)
+    V = sc.speed
+    n = max(1, int(round((end - start) / 1000.0 / V / sc.dt)))
+    pc = table if isinstance(table, PreparedTable) else PreparedTable(table, sc.e_modulus, sc.poisson)
+    po = opp_table if isinstance(opp_table, PreparedTable) else PreparedTable(opp_table, sc.e_modulus, sc.poisson)
+    model = Model(sc, pc, po)
+    k = np.arange(2 * n + 1)
+    x_stage = start + 1000.0 * V * sc.dt * 0.5 * k  # mm
+    off = rail_offsets(irrs, x_stage)
+    rhs = model.make_rhs(x_stage, off["dy_cross"], off["dy_stock"], off["dy_cross_dx"],
+                         off["dy_stock_dx"], off["dz_cross"], off["dz_stock"])
+    if state0 is None:
+        state0 = model.static_state(start, off["dy_cross"][0], off["dy_stock"][0],
+                                    off["dz_cross"][0], off["dz_stock"][0])
+    rec: list = []
+    states, _ = rk4(rhs, state0, sc.dt, n, rec, progress=progress)
+    S = np.asarray(states)  # (T, 21)
+    T = n + 1
+    P = len(rec[0][0])
+    R = np.asarray([r[0] for r in rec], dtype=float).reshape(T, P, 15)
+    if P < 3:  # analytic single-patch tables: pad to the three named columns
+        pad = np.zeros((T, 3 - P, 15))
+        R = np.concatenate([R[:, :P - 1], pad, R[:, P - 1:]], axis=1)
+    N = R[:, :, 0]
+    a_mm = R[:, :, 6] * 1e3
+    b_mm = R[:, :, 7] * 1e3
+    inc = N > 0.0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        S_mpa = np.where(inc, 3.0 * N / (2.0 * np.pi * a_mm * b_mm), 0.0)
+    wear = np.abs(R[:, :, 1] * R[:, :, 3]) + np.abs(R[:, :, 2] * R[:, :, 4])
+    t = np.arange(T) * sc.dt
+    res = SimulationResult(
+        t=t, x_mm=start + 1000.0 * V * t,
+        normal_force_n=N, fx_n=R[:, :, 1], fy_n=R[:, :, 2], xi=R[:, :, 3], eta=R[:, :, 4],
+        phi_per_mm=R[:, :, 5] * 1e-3, a_mm=a_mm, b_mm=b_mm, pressure_mpa=S_mpa, wear_n=wear,
+        gamma_rad=R[:, :, 8], y_rail_mm=R[:, :, 10], x_contact_mm=R[:, :, 11],
+        s_wheel_mm=R[:, :, 12], in_contact=inc, hertz_valid=inc & (R[:, :, 14] >= 0.5),
+        wheel_z_mm=S[:, 0] * 1e3, opposite_wheel_z_mm=S[:, 1] * 1e3, rail_z_mm=S[:, 4] * 1e3,
+        sleeper_z_mm=S[:, 6] * 1e3, lateral_mm=S[:, 8] * 1e3, yaw_rad=S[:, 9],
+        spin_rad_s=S[:, 20], lateral_force_n=np.asarray([r[1] for r in rec]),
+        meta={"scenario": sc.name, "scenario_file": sc.source, "speed_kmh": sc.speed * 3.6,
+              "dt_s": sc.dt, "n_steps": n, "start_x_mm": start, "end_x_mm": end,
+              "creep_model": sc.creep_model, "friction": sc.mu,
+              "irregularities": [i.name for i in irrs],
+              "crossing_table": pc.meta.get("key", ""), "crossing": pc.meta.get("crossing", ""),
+              "wheel": pc.meta.get("wheel", ""),
+              "run_s": round(time.perf_counter() - t_run, 3)},
+    )
+    return res
+
+
+def simulate(crossing, wheel, speed_kmh: float = 140.0, scenario=None, irregularity=None,
+             table=None, progress=None) -> SimulationResult:
+    """Simulate one wheelset passage over `crossing` in the main facing direction.
+
+    crossing : a crossing from crossgauge.geometry.load_crossing (needs .hash, .x_extent).
+    wheel : wheel profile name ("S1002", "HIT-standin") or Profile.
+    speed_kmh : km/h (overrides the scenario's speed).
+    scenario : None (simulation/virm-140.toml), a TOML path, or a Scenario.
+    irregularity : None, "irr_1", "irr_2", a CSV path, an Irregularity or a list.
+    table : a ContactTable for the crossing wheel (built and cached if None), or a pair
+        (crossing table, opposite stock-rail table).
+    progress : optional callable(done, total) for the table build and the time steps.
+    Returns a SimulationResult (units in its field names).
+    """
+    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    if speed_kmh is not None:
+        if not (isinstance(speed_kmh, (int, float)) and 0.0 < speed_kmh <= 400.0):
+            from crossgauge.dynamics.scenario import ScenarioError
+            raise ScenarioError(f"speed_kmh = {speed_kmh!r}: give a speed in (0, 400] km/h")
+        sc = sc.with_(speed=float(speed_kmh) / 3.6)
+    opp = None
+    if isinstance(table, (tuple, list)):
+        table, opp = table
+    if table is None or opp is None:
+        tc, tp = crossing_tables(crossing, wheel, sc, progress=progress)
+        table = table if table is not None else tc
+        opp = opp if opp is not None else tp
+    res = run_model(sc, table, opp, irregularity=irregularity, progress=progress)
+    res.meta["crossing_hash"] = getattr(crossing, "hash", "")
+    res.meta["wheel"] = _wheel_name(wheel)
+    return res
