@@ -15,7 +15,8 @@ Conventions (all lengths mm, angles rad, curvatures 1/mm)
   the rail's gauge point (14 mm below its top), + towards the field side, z = 0 at the
   rail top.
 * Table y = lateral wheelset displacement y_w, positive towards the wheel's FIELD side
-  (away from its flange, the crossing's +y). The wheel's taping line then lies at
+  (the crossing's +y; this brings the flange against the gauge face: flange contact
+  at y_w ≈ +7 mm for S1002 on a plain 54E1). The wheel's taping line then lies at
   y = Y_TAPING_CENTRED + y_w = 32.5 + y_w (see search.py for the derivation). The
   dynamics must pass +y_w for the crossing-side wheel and the sign-flipped track
   displacement for the opposite wheel if its field side points the other way.

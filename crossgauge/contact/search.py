@@ -1,0 +1,642 @@
+"""Rigid contact search of a round wheel on a rail surface z_rail(x, y): crossings included.
+
+Geometry (all lengths mm, angles rad, curvatures 1/mm)
+------------------------------------------------------
+* Rail surface: z_rail(x, y) in the crossing frame (x along the main line from TP, + in
+  the facing direction; y lateral, 0 at the nose's main gauge line, + towards the main
+  wing rail = the FIELD side of the main-route wheel; z up, 0 at the nominal running
+  surface). A plain rail is extruded along x in the same wheel-local frame: y = 0 at its
+  gauge point 14 mm below the top, + towards its field side, z = 0 at its top.
+* Wheel: profile F(S) (S lateral, 0 at the taping line, field side +, flange at −S; F
+  positive towards the flange tip), nominal rolling radius r0 at S = 0. The wheel is a
+  body of revolution, radius R(S) = r0 + F(S). Its generator at longitudinal offset ξ
+  from the axle (ξ > 0 ahead, +x) is at z = z_axle − sqrt(R(S)² − ξ²).
+* Wheel-to-frame mapping: y = S + Y_TAPING_CENTRED + y_w. For a centred wheelset on
+  standard gauge 1435 mm (gauge lines 14 mm below the rail top) with back-to-back
+  1360 mm, each flange back is 680 mm from the track centre and the taping line 70 mm
+  further out (750 mm), while the gauge line is 717.5 mm out: the taping line lies
+  750 − 717.5 = 32.5 mm on the field side of the gauge line, Y_TAPING_CENTRED = 32.5.
+  y_w > 0 moves this wheel towards its field side, which brings its flange (inside
+  the rail, at −y) against the rail's gauge face: S1002 centred on 54E1 reaches flange
+  contact (γ ≈ 70°) at y_w ≈ +7 mm.
+  (S1002: F = 14 at S ≈ −38.8, so the flange is ≈ 6.3 mm from the gauge line when
+  centred: half the nominal flangeway play.)
+
+Search
+------
+For axle x_a the rail is sampled on ξ ∈ [−xi_max, xi_max] (step dxi) and on a lateral
+grid y_j = j·ds. The height at which the wheel point over y_j first touches is
+    u(y_j) = max_ξ [ z_rail(x_a + ξ, y_j) + sqrt(R(S_j)² − ξ²) ] − r0,
+so a rising nose is met AHEAD of the axle (ξ > 0). u is the wheel height (axle height −
+r0) at first touch of that lateral position; the separate local maxima of u over y are
+the potential contact patches (the gap at axle height r0 + z is z − u(y), its local
+minima). Maxima closer than merge_mm, or whose separating dip is shallower than
+PROMINENCE_MM, are one patch (the higher kept). Positions are refined by parabolas in y
+and ξ.
+
+At each patch (see `ContactPoint`):
+* contact angle γ = atan(dz/dy) of the wheel generator, −F'(S); equal to the rail's
+  slope at a tangent contact and still defined where the rail has an edge;
+* rolling direction: κ_wx = cos γ / R(S_c) (normal curvature of the body of revolution),
+  κ_rx = −cos γ ∂²z_rail/∂x² (the rising nose; a crest is convex, positive); lateral:
+  κ_wy = −F''/(1+F'²)^1.5, κ_ry = −z_rail,yy/(1+z_rail,y²)^1.5 (convex positive). The
+  derivatives come from least-squares quadratics over ±smooth_mm of arc (±smooth_x_mm
+  along x): the expected patch size, so polyline kinks do not become spikes;
+* Hertz A = ½(κ_wx + κ_rx), B = ½(κ_wy + κ_ry) (REFERENCE section 3).
+Validity (`flags`, valid = flags == 0): CONFORMAL (A or B ≤ 0 before clamping to
+CURV_MIN), VARYING (B over windows ½, 1, 2 × smooth_mm spread by more than half its
+value: the curvature changes within the patch, e.g. the nose edge), EDGE (the rail's own
+slope differs from γ by more than EDGE_SLOPE_RAD: the wheel rests on a rail corner).
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, asdict
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import CrossgaugeError, ProfileFormatError
+
+__all__ = [
+    "Y_TAPING_CENTRED",
+    "CURV_MIN",
+    "ContactPoint",
+    "Wheel",
+    "CrossingSurface",
+    "PlainRailSurface",
+    "ContactSearch",
+    "rail_surface",
+    "as_wheel",
+    "contact_search",
+    "CONFORMAL",
+    "VARYING",
+    "EDGE",
+]
+
+#: mm, lateral frame position of the taping line of a centred wheelset (derivation above).
+Y_TAPING_CENTRED = 32.5
+#: 1/mm, smallest Hertz A or B a table holds (a relative radius of 10 m): conformal or
+#: concave contacts are clamped to it so c_h stays finite; they are flagged invalid.
+CURV_MIN = 5e-5
+#: mm, dips shallower than this between two maxima of u do not separate patches.
+PROMINENCE_MM = 0.01
+#: rad, rail-slope mismatch beyond which a contact counts as resting on an edge.
+EDGE_SLOPE_RAD = 0.1
+#: mm, candidate contacts more than this below the highest are ignored.
+DEPTH_MAX_MM = 30.0
+#: mm, height written where there is no rail (outside a section): far below any wheel.
+_NO_RAIL = -1000.0
+
+CONFORMAL, VARYING, EDGE = 1, 2, 4
+
+
+class ContactSearchError(CrossgaugeError):
+    """A rail or wheel argument of the contact search cannot be used."""
+
+
+@dataclass
+class ContactPoint:
+    """One potential contact patch (rigid geometry). Lengths mm, angles rad, 1/mm.
+
+    z_touch : wheel height (axle height − r0) at which this patch just touches.
+    x_contact : contact x − axle x (ξ, > 0 ahead of the axle).  x_rail : contact x.
+    y_rail, z_rail : contact point on the rail.  s_wheel : S of the contact on the wheel.
+    gamma : contact angle.  rolling_radius : r0 + F(s_wheel).
+    k_wheel_x, k_wheel_y, k_rail_x, k_rail_y : principal curvatures (convex +).
+    curv_A, curv_B : Hertz A, B, clamped to >= CURV_MIN.  A_raw, B_raw : before clamping.
+    flags : CONFORMAL | VARYING | EDGE bits; valid = flags == 0.
+    y_wheelset : the wheelset displacement y_w the point was found for.
+    """
+
+    z_touch: float
+    x_contact: float
+    x_rail: float
+    y_rail: float
+    z_rail: float
+    s_wheel: float
+    gamma: float
+    rolling_radius: float
+    k_wheel_x: float
+    k_wheel_y: float
+    k_rail_x: float
+    k_rail_y: float
+    curv_A: float
+    curv_B: float
+    A_raw: float
+    B_raw: float
+    flags: int
+    y_wheelset: float
+    part: str = ""
+
+    @property
+    def valid(self) -> bool:
+        return self.flags == 0
+
+    def as_dict(self) -> dict:
+        d = asdict(self)
+        d["valid"] = self.valid
+        return d
+
+
+# --------------------------------------------------------------------------- fitting
+def _quad_fit(t, f, t0):
+    """Least-squares f ≈ a + b (t−t0) + c (t−t0)²; returns (a, b, 2c) = value, f', f''.
+
+    Normal equations from power sums (3 × 3, well conditioned for the few-mm windows used
+    here); much cheaper than lstsq for the thousands of fits a table needs.
+    """
+    d = np.asarray(t, dtype=float) - t0
+    f = np.asarray(f, dtype=float)
+    d2 = d * d
+    s0, s1, s2, s3, s4 = float(len(d)), d.sum(), d2.sum(), (d2 * d).sum(), (d2 * d2).sum()
+    r0, r1, r2 = f.sum(), (d * f).sum(), (d2 * f).sum()
+    M = np.array([[s0, s1, s2], [s1, s2, s3], [s2, s3, s4]])
+    a, b, c = np.linalg.solve(M, np.array([r0, r1, r2]))
+    return float(a), float(b), float(2.0 * c)
+
+
+# Fixed symmetric samples t ∈ [−1, 1] for the local quadratic fits: for samples
+# f_i = f(t0 + h t_i), f' = (f·W1)/h and f'' = (f·W2)/h² (least squares, closed form).
+_FIT_T = np.linspace(-1.0, 1.0, 17)
+_n, _s2, _s4 = len(_FIT_T), float((_FIT_T**2).sum()), float((_FIT_T**4).sum())
+_FIT_W1 = _FIT_T / _s2
+_FIT_W2 = 2.0 * (_n * _FIT_T**2 - _s2) / (_n * _s4 - _s2**2)
+del _n, _s2, _s4
+
+
+# --------------------------------------------------------------------------- wheel
+class Wheel:
+    """A wheel profile prepared for the search: F(S) on a fine grid, r0.
+
+    profile : Profile of kind "wheel" (y = S, z = F).  r0 : mm.  step : mm, resampling.
+    """
+
+    def __init__(self, profile, r0: float = 460.0, step: float = 0.05):
+        if getattr(profile, "kind", None) != "wheel":
+            raise ContactSearchError(
+                f"profile {getattr(profile, 'name', profile)!r} is not a wheel profile: "
+                "pass a wheel (S1002, HIT-standin or a wheel profile file)")
+        if not r0 > 0:
+            raise ContactSearchError(f"r0 = {r0} mm: the nominal rolling radius must be > 0 (e.g. 460)")
+        self.profile = profile
+        self.name = profile.name
+        self.r0 = float(r0)
+        lo, hi = profile.y_range
+        n = int(np.floor((hi - lo) / step))
+        self.s = lo + step * np.arange(n + 1)
+        f = np.asarray(profile.height(self.s), dtype=float)
+        ok = np.isfinite(f)
+        self.s, self.f = self.s[ok], f[ok]
+        self.s_min, self.s_max = float(self.s[0]), float(self.s[-1])
+        self.step = float(step)
+        self._deriv_half = None
+
+    def F(self, s):
+        """F(S) (mm) at S (mm), linear between the fine samples; NaN outside."""
+        s = np.asarray(s, dtype=float)
+        out = np.interp(s, self.s, self.f)
+        return np.where((s < self.s_min) | (s > self.s_max), np.nan, out)
+
+    def derivatives(self, s0: float, half: float):
+        """(F, F', F'') at s0 from least-squares quadratics over [s0 − half, s0 + half].
+
+        Computed once per `half` for every sample by a Savitzky-Golay filter (exactly the
+        local quadratic fit; at the profile ends the end window's fit), then interpolated.
+        """
+        if self._deriv_half != half:
+            from scipy.signal import savgol_filter
+
+            win = 2 * max(int(round(half / self.step)), 2) + 1
+            win = min(win, len(self.s) - (1 - len(self.s) % 2))
+            self._d1 = savgol_filter(self.f, win, 2, deriv=1, delta=self.step, mode="interp")
+            self._d2 = savgol_filter(self.f, win, 2, deriv=2, delta=self.step, mode="interp")
+            self._deriv_half = half
+        return (float(np.interp(s0, self.s, self.f)), float(np.interp(s0, self.s, self._d1)),
+                float(np.interp(s0, self.s, self._d2)))
+
+
+def as_wheel(wheel, r0: float = 460.0) -> Wheel:
+    """A Wheel from a Wheel, a wheel Profile, a wheel name or a wheel profile file."""
+    if isinstance(wheel, Wheel):
+        if abs(wheel.r0 - r0) > 1e-12:
+            return Wheel(wheel.profile, r0)
+        return wheel
+    if isinstance(wheel, (str, Path)):
+        from ..profiles import wheel_profile
+
+        return Wheel(wheel_profile(wheel), r0)
+    return Wheel(wheel, r0)
+
+
+# --------------------------------------------------------------------------- surfaces
+class CrossingSurface:
+    """z_rail(x, y) of a crossing from its sections (ParametricCrossing or SlicedCrossing)."""
+
+    uniform_x = False
+
+    def __init__(self, crossing):
+        self.crossing = crossing
+        self.name = getattr(crossing, "name", "crossing")
+        self.hash = str(crossing.hash)
+        self.floor_z = float(crossing.floor_z)
+        self.parametric = getattr(crossing, "kind", "") == "parametric"
+        self.x_tip = float(getattr(crossing, "x_tip", 0.0))
+
+    def heights(self, xs, y) -> np.ndarray:
+        """(len(xs), len(y)) rail z (mm) from crossing.section(x).height(y); no rail → −1000."""
+        y = np.asarray(y, dtype=float)
+        out = np.empty((len(xs), len(y)))
+        for i, x in enumerate(xs):
+            out[i] = self.crossing.section(float(x), max_step=0.5).height(y)
+        return np.where(np.isfinite(out), out, _NO_RAIL)
+
+    def patch_names(self, max_patches: int):
+        return ["wing_main", "nose"][:max_patches] if max_patches == 2 else ["highest"]
+
+    def part_of(self, p: ContactPoint) -> str:
+        """'wing_main', 'nose' or 'other' (diverging wing rail) for a parametric crossing."""
+        c = self.crossing
+        x = p.x_rail
+        if x >= self.x_tip and -1.0 <= p.y_rail <= float(c.nose_width(x)) + 1.0:
+            return "nose"
+        g_minus, g_plus = (float(v) for v in c.wing_gauge_y(x))
+        if p.y_rail >= g_plus - 1.0:
+            return "wing_main"
+        return "other"
+
+    def _sliced_parts(self, pts):
+        """Parts by lateral ordering (slice sets have no part names): see tables.py."""
+        order = sorted(range(len(pts)), key=lambda k: -pts[k].y_rail)
+        parts = ["other"] * len(pts)
+        if len(pts) >= 2:
+            parts[order[0]] = "wing_main"
+            parts[order[1]] = "nose"
+        elif len(pts) == 1:
+            p = pts[0]
+            yy = p.y_rail + np.arange(1.0, 80.0, 0.5)
+            z = self.crossing.section(p.x_rail).height(yy)
+            deep = np.isfinite(z) & (z < p.z_rail - 20.0)
+            parts[0] = "nose" if deep.any() else "wing_main"
+        return parts
+
+    def label(self, pts):
+        if self.parametric:
+            for p in pts:
+                p.part = self.part_of(p)
+        else:
+            for p, name in zip(pts, self._sliced_parts(pts)):
+                p.part = name
+        return pts
+
+    def assign_slots(self, pts, max_patches: int):
+        """[(slot, point)], n_dropped. Slot 0 wing rail, 1 nose (2 slots); else highest."""
+        self.label(pts)
+        keep = [p for p in pts if p.part != "other"]
+        dropped = len(pts) - len(keep)
+        if max_patches == 1:
+            return ([(0, max(keep, key=lambda p: p.z_touch))] if keep else []), dropped
+        out = []
+        for slot, name in enumerate(("wing_main", "nose")):
+            cand = [p for p in keep if p.part == name]
+            if cand:
+                out.append((slot, max(cand, key=lambda p: p.z_touch)))
+                dropped += len(cand) - 1
+        return out, dropped
+
+
+class PlainRailSurface:
+    """A plain rail extruded along x, in the wheel-local frame (module docstring).
+
+    rail : "54E1" / "60E1", a rail Profile, or a rail profile file (gauge side at
+        smaller y, as the head outlines are symmetric this only matters for files).
+    inclination : cant (dimensionless, 1/40 typical; 0 upright): the head is rotated so
+        its top faces the track centre (rises towards the field side, like the tread).
+    """
+
+    uniform_x = True
+    floor_z = None
+
+    def __init__(self, rail="54E1", inclination: float = 0.0):
+        from ..profiles import Profile
+        from ..profiles.rails import RAIL_HEADS, rail_head
+
+        corner = None
+        if isinstance(rail, Profile):
+            if rail.kind != "rail":
+                raise ContactSearchError(f"profile {rail.name!r} is a wheel, not a rail: pass a rail profile")
+            y, z, self.name = np.asarray(rail.y), np.asarray(rail.z), rail.name
+        elif isinstance(rail, str) and rail.upper().replace(" ", "") in set(RAIL_HEADS) | {"UIC54", "UIC60"}:
+            head = rail_head(rail)
+            o = head.outline(-60.0, max_step=0.1)
+            y, z, self.name = o[:, 0], o[:, 1], head.name
+            corner = (-head.y_mid_end, float(head.height(head.y_mid_end)))
+        else:
+            from ..profiles import read_profile
+
+            p = Path(rail)
+            if not p.suffix:
+                raise ProfileFormatError(
+                    f"unknown rail {str(rail)!r}: use 54E1, 60E1, a rail profile file, "
+                    "a design .json or a slice set (.slcs)")
+            prof = read_profile(p, kind="rail")
+            y, z, self.name = np.asarray(prof.y), np.asarray(prof.z), prof.name
+        th = np.arctan(float(inclination))
+        c, s = np.cos(th), np.sin(th)
+        yr, zr = y * c - z * s, y * s + z * c
+        top = zr.max()
+        zr = zr - top
+        gauge = yr[zr >= -14.0].min()
+        yr = yr - gauge
+        self.inclination = float(inclination)
+        # single-valued upper part (a folded-back stretch is skipped, as Profile.height)
+        run = np.maximum.accumulate(yr)
+        keep = np.concatenate(([True], yr[1:] > run[:-1]))
+        self._y, self._z = yr[keep], zr[keep]
+        if corner is not None:
+            cy, cz = corner
+            self.y_corner = float(cy * c - cz * s - gauge)
+        else:
+            self.y_corner = 10.0
+        self.hash = hashlib.sha256(
+            np.ascontiguousarray(np.column_stack([self._y, self._z]), dtype="<f8").tobytes()
+        ).hexdigest()[:12]
+
+    def height_y(self, y) -> np.ndarray:
+        y = np.asarray(y, dtype=float)
+        out = np.interp(y, self._y, self._z)
+        return np.where((y < self._y[0]) | (y > self._y[-1]), _NO_RAIL, out)
+
+    def heights(self, xs, y) -> np.ndarray:
+        return np.broadcast_to(self.height_y(y), (len(xs), len(np.asarray(y)))).copy()
+
+    def patch_names(self, max_patches: int):
+        return ["crown_side", "gauge_corner"] if max_patches == 2 else ["rail"]
+
+    def label(self, pts):
+        for p in pts:
+            p.part = "gauge_corner" if p.y_rail <= self.y_corner else "crown_side"
+        return pts
+
+    def assign_slots(self, pts, max_patches: int):
+        self.label(pts)
+        if not pts:
+            return [], 0
+        if max_patches == 1:
+            return [(0, max(pts, key=lambda p: p.z_touch))], len(pts) - 1
+        out, dropped = [], 0
+        for slot, name in enumerate(("crown_side", "gauge_corner")):
+            cand = [p for p in pts if p.part == name]
+            if cand:
+                out.append((slot, max(cand, key=lambda p: p.z_touch)))
+                dropped += len(cand) - 1
+        return out, dropped
+
+
+def rail_surface(rail, inclination: float = 0.0):
+    """A rail surface from a crossing, a surface, a rail Profile, a rail name or a file.
+
+    Files: .json (design) and .slcs are crossings (load_crossing); other suffixes are read
+    as rail profiles (read_profile); a .csv that is not a profile is tried as a slice set.
+    """
+    if hasattr(rail, "heights") and hasattr(rail, "assign_slots"):
+        return rail
+    if hasattr(rail, "section") and hasattr(rail, "hash"):
+        return CrossingSurface(rail)
+    if isinstance(rail, (str, Path)):
+        p = Path(rail)
+        suf = p.suffix.lower()
+        if suf in (".json", ".slcs"):
+            from ..geometry import load_crossing
+
+            if not p.exists():
+                raise ContactSearchError(f"rail file {p} not found: check the path")
+            return CrossingSurface(load_crossing(p))
+        if suf == ".csv":
+            try:
+                return PlainRailSurface(p, inclination)
+            except CrossgaugeError:
+                from ..geometry import load_crossing
+
+                return CrossingSurface(load_crossing(p))
+    return PlainRailSurface(rail, inclination)
+
+
+# --------------------------------------------------------------------------- search
+class ContactSearch:
+    """Contact search of one wheel on one surface, with the rail sampled once.
+
+    surface : from `rail_surface`.  wheel : anything `as_wheel` accepts.  r0 : mm.
+    y_w_range : (lo, hi) mm of wheelset displacements to be searched.
+    x_range : (lo, hi) mm of axle positions to be searched (the rail is sampled over it
+        ± xi_max).
+    ds : mm, lateral grid.  dxi : mm, longitudinal step of ξ and of the rail sampling.
+    xi_max : mm, the largest |ξ| (60 mm: a 460 mm wheel meets a 4 mm step 60 mm ahead).
+    smooth_mm : mm, half window of the lateral curvature fits (≈ patch half-width).
+    smooth_x_mm : mm, half window of the longitudinal rail curvature fit.
+    merge_mm : mm, maxima closer than this are one patch.
+    """
+
+    def __init__(self, surface, wheel, r0=460.0, y_w_range=(-10.0, 10.0), x_range=(0.0, 0.0),
+                 ds=0.25, dxi=1.0, xi_max=60.0, smooth_mm=2.5, smooth_x_mm=5.0, merge_mm=3.0):
+        self.surface = rail_surface(surface)
+        self.wheel = as_wheel(wheel, r0)
+        self.r0 = float(r0)
+        self.y_taping = Y_TAPING_CENTRED
+        self.ds, self.dxi = float(ds), float(dxi)
+        self.xi_max = 0.0 if self.surface.uniform_x else float(xi_max)
+        self.smooth_mm, self.smooth_x_mm, self.merge_mm = float(smooth_mm), float(smooth_x_mm), float(merge_mm)
+        w = self.wheel
+        pad = 2.0 * self.smooth_mm + 2 * self.ds
+        j0 = int(np.floor((w.s_min + self.y_taping + y_w_range[0] - pad) / self.ds))
+        j1 = int(np.ceil((w.s_max + self.y_taping + y_w_range[1] + pad) / self.ds))
+        self.y = self.ds * np.arange(j0, j1 + 1)
+        nk = int(round(self.xi_max / self.dxi))
+        self.xi = self.dxi * np.arange(-nk, nk + 1)
+        self._xi2 = (self.xi**2)[:, None]
+        # rail sampled at x multiples of dxi over the axle range ± (xi_max + x window)
+        xpad = self.xi_max + self.smooth_x_mm + 2 * self.dxi
+        i0 = int(np.floor((x_range[0] - xpad) / self.dxi))
+        i1 = int(np.ceil((x_range[1] + xpad) / self.dxi))
+        if self.surface.uniform_x:
+            i0, i1 = 0, 0
+        self._i0 = i0
+        self.xf = self.dxi * np.arange(i0, i1 + 1)
+        self.H = self.surface.heights(self.xf, self.y)
+
+    def params(self) -> dict:
+        return {"ds": self.ds, "dxi": self.dxi, "xi_max": self.xi_max, "smooth_mm": self.smooth_mm,
+                "smooth_x_mm": self.smooth_x_mm, "merge_mm": self.merge_mm,
+                "y_taping_centred": self.y_taping}
+
+    # rail heights at arbitrary x from the sampled field (linear in x)
+    def _rows(self, x):
+        """(len(x), ny) rail z at axle-relative x positions (mm); clamped to the field."""
+        x = np.atleast_1d(np.asarray(x, dtype=float))
+        if self.surface.uniform_x:
+            return np.broadcast_to(self.H[0], (len(x), len(self.y)))
+        f = (x - self.xf[0]) / self.dxi
+        i = np.clip(np.floor(f).astype(int), 0, len(self.xf) - 2)
+        t = np.clip(f - i, 0.0, 1.0)[:, None]
+        return (1 - t) * self.H[i] + t * self.H[i + 1]
+
+    def rail_z(self, x: float, y) -> np.ndarray:
+        """Rail z (mm) at one x and lateral positions y, from the sampled field."""
+        return np.interp(np.asarray(y, dtype=float), self.y, self._rows([x])[0])
+
+    def _check_x(self, x_a):
+        if not self.surface.uniform_x:
+            lo = self.xf[0] + self.xi_max + self.smooth_x_mm
+            hi = self.xf[-1] - self.xi_max - self.smooth_x_mm
+            if not lo - 1e-9 <= x_a <= hi + 1e-9:
+                raise ValueError(f"axle x {x_a} mm outside the sampled range [{lo}, {hi}]: widen x_range")
+
+    def search(self, x_a: float, y_w: float) -> list[ContactPoint]:
+        """Potential contact patches for axle x_a (mm), wheelset displacement y_w (mm)."""
+        return self.search_row(x_a, [y_w])[0]
+
+    def search_row(self, x_a: float, y_ws) -> list[list[ContactPoint]]:
+        """search() for one axle x and several y_w: the rail rows are gathered once."""
+        self._check_x(x_a)
+        rows = self._rows(x_a + self.xi)  # (nk, ny)
+        return [self._search_one(x_a, float(y_w), rows) for y_w in y_ws]
+
+    def _search_one(self, x_a, y_w, rows) -> list[ContactPoint]:
+        w = self.wheel
+        s_all = self.y - self.y_taping - y_w
+        js = np.nonzero((s_all >= w.s_min) & (s_all <= w.s_max))[0]
+        if len(js) < 3:
+            return []
+        j_lo, j_hi = js[0], js[-1] + 1
+        S = s_all[j_lo:j_hi]
+        R = self.r0 + w.F(S)
+        T = rows[:, j_lo:j_hi] + np.sqrt(R * R - self._xi2)  # (nk, nj)
+        kstar = np.argmax(T, axis=0)
+        u = T[kstar, np.arange(T.shape[1])] - self.r0
+        cand = self._maxima(u)
+        pts = []
+        for j in cand:
+            p = self._patch(x_a, y_w, j, j_lo, u, T, kstar, S, R)
+            if p is not None:
+                pts.append(p)
+        return pts
+
+    def _maxima(self, u) -> list[int]:
+        """Indices of separate local maxima of u (1-D), merged as the module describes."""
+        n = len(u)
+        left = np.empty(n, dtype=bool)
+        right = np.empty(n, dtype=bool)
+        left[0], right[-1] = True, True
+        left[1:] = u[1:] > u[:-1]
+        right[:-1] = u[:-1] >= u[1:]
+        idx = np.nonzero(left & right & (u > _NO_RAIL / 2))[0]
+        if len(idx) == 0:
+            return []
+        top = u[idx].max()
+        idx = [int(j) for j in idx if u[j] >= top - DEPTH_MAX_MM]
+        merge_n = self.merge_mm / self.ds
+        changed = True
+        while changed and len(idx) > 1:
+            changed = False
+            for k in range(len(idx) - 1):
+                a, b = idx[k], idx[k + 1]
+                dip = u[a:b + 1].min()
+                if (b - a) < merge_n or min(u[a], u[b]) - dip < PROMINENCE_MM:
+                    drop = k + 1 if u[a] >= u[b] else k
+                    idx.pop(drop)
+                    changed = True
+                    break
+        return idx
+
+    def _patch(self, x_a, y_w, j, j_lo, u, T, kstar, S, R):
+        ds, w = self.ds, self.wheel
+        n = len(u)
+        # parabola in y
+        dy, du_y = 0.0, 0.0
+        if 0 < j < n - 1:
+            den = u[j - 1] - 2 * u[j] + u[j + 1]
+            if den < 0:
+                dy = float(np.clip(0.5 * (u[j - 1] - u[j + 1]) / den, -0.5, 0.5))
+                du_y = -0.25 * (u[j - 1] - u[j + 1]) * dy
+        # parabola in ξ at that lateral position
+        k = int(kstar[j])
+        dk, du_x = 0.0, 0.0
+        if 0 < k < T.shape[0] - 1:
+            tm, t0, tp = T[k - 1, j], T[k, j], T[k + 1, j]
+            den = tm - 2 * t0 + tp
+            if den < 0:
+                dk = float(np.clip(0.5 * (tm - tp) / den, -0.5, 0.5))
+                du_x = -0.25 * (tm - tp) * dk
+        z_touch = float(u[j] + du_y + du_x)
+        xi_c = float(self.xi[k] + dk * self.dxi) if len(self.xi) > 1 else 0.0
+        y_c = float(self.y[j_lo + j] + dy * ds)
+        x_c = x_a + xi_c
+        s_c = y_c - self.y_taping - y_w
+        row_c = self._rows([x_c])[0]
+        z_c = float(np.interp(y_c, self.y, row_c))
+        if self.surface.floor_z is not None and z_c < self.surface.floor_z + 1.0:
+            return None  # the flange tip over the flangeway floor is not a running contact
+        s_c = float(np.clip(s_c, w.s_min, w.s_max))
+        F_c, F1, F2 = w.derivatives(s_c, self.smooth_mm)
+        gamma = float(np.arctan(-F1))
+        cg = np.cos(gamma)
+        R_c = self.r0 + float(w.F(s_c))
+        k_wx = cg / R_c
+        k_wy = -F2 / (1.0 + F1 * F1) ** 1.5
+        # rail lateral curvature over windows ½, 1, 2 × smooth of arc (projected on y):
+        # one interpolation for the three symmetric windows, fits by fixed weights
+        halves = np.maximum(np.array([0.5, 1.0, 2.0]) * self.smooth_mm * cg, 2.0 * ds)
+        zz = np.interp(y_c + (halves[:, None] * _FIT_T[None, :]).ravel(), self.y, row_c)
+        zz = zz.reshape(3, -1)
+        z1s = (zz @ _FIT_W1) / halves
+        z2s = (zz @ _FIT_W2) / halves**2
+        k_ry_w = -z2s / (1.0 + z1s * z1s) ** 1.5
+        k_ry, z1_mid = float(k_ry_w[1]), float(z1s[1])
+        # rail longitudinal curvature (the rising nose) at y_c
+        if self.surface.uniform_x:
+            k_rx = 0.0
+        else:
+            xx = x_c + self.smooth_x_mm * _FIT_T
+            jy = int(np.clip(np.searchsorted(self.y, y_c) - 1, 0, len(self.y) - 2))
+            ty = (y_c - self.y[jy]) / ds
+            f = (xx - self.xf[0]) / self.dxi
+            ii = np.clip(np.floor(f).astype(int), 0, len(self.xf) - 2)
+            tx = np.clip(f - ii, 0.0, 1.0)
+            c0 = (1 - ty) * self.H[ii, jy] + ty * self.H[ii, jy + 1]
+            c1 = (1 - ty) * self.H[ii + 1, jy] + ty * self.H[ii + 1, jy + 1]
+            zx = (1 - tx) * c0 + tx * c1
+            zxx = float(zx @ _FIT_W2) / self.smooth_x_mm**2
+            k_rx = -zxx * cg
+        A_raw = 0.5 * (k_wx + k_rx)
+        B_raw = 0.5 * (k_wy + k_ry)
+        flags = 0
+        if A_raw <= 0 or B_raw <= 0:
+            flags |= CONFORMAL
+        Bs = 0.5 * (k_wy + k_ry_w)
+        if (Bs.max() - Bs.min()) > 0.5 * max(abs(B_raw), CURV_MIN):
+            flags |= VARYING
+        if abs(np.arctan(z1_mid) - gamma) > EDGE_SLOPE_RAD:
+            flags |= EDGE
+        if s_c <= w.s_min + ds or s_c >= w.s_max - ds:
+            flags |= EDGE  # the wheel's own edge (end of its profile) rests on the rail
+        return ContactPoint(
+            z_touch=z_touch, x_contact=xi_c, x_rail=float(x_c), y_rail=y_c, z_rail=z_c,
+            s_wheel=s_c, gamma=gamma, rolling_radius=R_c, k_wheel_x=float(k_wx),
+            k_wheel_y=float(k_wy), k_rail_x=float(k_rx), k_rail_y=float(k_ry),
+            curv_A=float(max(A_raw, CURV_MIN)), curv_B=float(max(B_raw, CURV_MIN)),
+            A_raw=float(A_raw), B_raw=float(B_raw), flags=int(flags), y_wheelset=float(y_w))
+
+
+def contact_search(rail, wheel, x_mm: float, y_mm: float, r0: float = 460.0,
+                   inclination: float = 0.0, **kw) -> list[ContactPoint]:
+    """Potential contact patches of `wheel` on `rail` at axle x (mm), wheelset y_w (mm).
+
+    rail : crossing, rail surface, rail Profile, rail name or file (see `rail_surface`).
+    Returns the points sorted by decreasing z_touch, each labelled with its part
+    ('wing_main', 'nose', 'other' on a crossing; 'crown_side', 'gauge_corner' on a rail).
+    """
+    surf = rail_surface(rail, inclination)
+    cs = ContactSearch(surf, wheel, r0=r0, y_w_range=(y_mm, y_mm), x_range=(x_mm, x_mm), **kw)
+    pts = surf.label(cs.search(float(x_mm), float(y_mm)))
+    return sorted(pts, key=lambda p: -p.z_touch)
