@@ -20,6 +20,10 @@ from .section import Section
 
 def _upper_envelope(y: np.ndarray, z: np.ndarray, grid: np.ndarray, fill: float) -> np.ndarray:
     """z of the highest point of polyline (y, z) over each grid y; `fill` where absent."""
+    if np.all(np.diff(y) >= 0):  # single-valued in y (measured slices are): interpolate
+        left = np.interp(grid, y, z)
+        right = np.interp(-grid, -y[::-1], z[::-1])  # the top of any vertical face
+        return np.where((grid < y[0]) | (grid > y[-1]), fill, np.maximum(left, right))
     out = np.full(grid.shape, -np.inf)
     for y0, y1, z0, z1 in zip(y[:-1], y[1:], z[:-1], z[1:]):
         lo, hi = (y0, y1) if y0 <= y1 else (y1, y0)
