@@ -98,5 +98,7 @@ class SlicedCrossing:
     def solid(self, tolerance: float = 0.02):
         from .solid import heightfield_solid
 
-        del tolerance  # the slices are the data: the mesh is built on them as given
-        return heightfield_solid(self.x, self.y, self.z, self.floor_z - 20.0)
+        # The height field has a vertex every 0.25 mm; merging the flat parts within a
+        # quarter of the tolerance cuts the triangles about ninefold (UK 1:9.25 set).
+        solid = heightfield_solid(self.x, self.y, self.z, self.floor_z - 20.0)
+        return solid.simplify(tolerance / 4.0)
