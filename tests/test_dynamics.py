@@ -1,0 +1,170 @@
+"""Dynamics checks against outside truth: Jenkins' P2 formula, static load, the mass-
+spring frequency of the equivalent system, step convergence, and the reference crossing."""
+
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from crossgauge.dynamics import (IrregularityError, ScenarioError, irr_1, irr_2, load_scenario,
+                                 read_irregularity_csv, run_model)
+from crossgauge.dynamics.model import dipped_joint_table
+from crossgauge.dynamics.scenario import TrackSide
+
+REPO = Path(__file__).resolve().parents[1]
+
+# Equivalent track of Jenkins' idealisation (one layer, per wheel). Values of the order of
+# those quoted with Jenkins et al. (1974) for concrete-sleepered track; any consistent set
+# serves, since the formula and the model get the same numbers.
+MT, KT, CT = 245.0, 150e6, 55e3
+
+
+def _jenkins_scenario(dt=2e-5, damping=CT):
+    sc = load_scenario()
+    tr = TrackSide(rail_mass=MT, pad_k=KT, pad_c=damping, sleeper_mass=0.0, ballast_k=1.0,
+                   ballast_c=0.0)
+    # vertical only, sprung share as a (near) constant force as in Jenkins' model
+    return sc.with_(lateral=False, crossing=tr, plain=tr, k1z=1e3, c1z=0.0, dt=dt)
+
+
+def _p2_model(sc, alpha):
+    from scipy.signal import butter, filtfilt
+
+    r = run_model(sc, dipped_joint_table(alpha), dipped_joint_table(0.0),
+                  start_x_mm=-6500.0, end_x_mm=1500.0)
+    N = r.normal_force_n[:, 0]
+    # P2 is the low-frequency peak; the P1 ringing (rail body on the Hertz spring, ~1 kHz)
+    # is removed by a zero-phase low-pass at 150 Hz (P2 resonance here is ~57 Hz)
+    b, a = butter(4, 150.0 / (0.5 / sc.dt))
+    Nf = filtfilt(b, a, N)
+    after = r.x_mm > 0.0
+    return float(Nf[after].max()), float(N[after].max())
+
+
+def test_dipped_joint_p2_against_jenkins():
+    """Jenkins et al. (1974): P2 = P0 + 2αV √(Mu/(Mu+Mt)) [1 − πCt/(4√(Kt(Mu+Mt)))] √(Kt Mu).
+
+    The model lands ~9 % below the formula (P2 total; 143 vs 157 kN for 2α = 6 mrad at
+    140 km/h). Why: the formula has a rigid wheel-rail contact, the model a Hertz spring
+    (k_H ≈ 1.4e9 N/m) in series with the track and a rail body that rings against it (P1),
+    which takes energy out of the P2 mode; the formula is also itself an approximation of
+    the damped 2-DOF peak (exact only as Ct → 0), and the 150 Hz low-pass that separates
+    P2 from P1 shaves a little off the peak.
+    """
+    sc = _jenkins_scenario()
+    alpha = 0.003
+    Mu, V, P0 = sc.m_wheel, sc.speed, sc.wheel_load
+    p2 = P0 + 2 * alpha * V * math.sqrt(Mu / (Mu + MT)) * (
+        1 - math.pi * CT / (4 * math.sqrt(KT * (Mu + MT)))) * math.sqrt(KT * Mu)
+    model, p1 = _p2_model(sc, alpha)
+    print(f"P2 Jenkins {p2/1e3:.1f} kN, model {model/1e3:.1f} kN ({(model/p2-1)*100:+.1f} %), P1 {p1/1e3:.1f} kN")
+    assert abs(model / p2 - 1.0) < 0.15
+    assert p1 > model  # P1 above P2, as at real joints
+
+
+def test_step_halving_changes_peak_force_below_2_percent():
+    alpha = 0.003
+    p2a, p1a = _p2_model(_jenkins_scenario(dt=2e-5), alpha)
+    p2b, p1b = _p2_model(_jenkins_scenario(dt=1e-5), alpha)
+    print(f"dt 2e-5 -> 1e-5: P1 {p1a:.0f} -> {p1b:.0f} N, P2 {p2a:.0f} -> {p2b:.0f} N")
+    assert abs(p1a / p1b - 1.0) < 0.02
+    assert abs(p2a / p2b - 1.0) < 0.02
+
+
+def test_static_equilibrium_equals_wheel_load():
+    sc = load_scenario()
+    flat = dipped_joint_table(0.0)
+    r = run_model(sc, flat, flat, start_x_mm=-8000.0, end_x_mm=-3000.0)
+    N = r.normal_force_n
+    for j in (0, 2):  # crossing wheel, opposite wheel
+        assert abs(N[0, j] / 89000.0 - 1.0) < 1e-3
+        assert np.max(np.abs(N[:, j] / 89000.0 - 1.0)) < 1e-3
+    assert np.max(np.abs(r.lateral_mm)) < 1e-6
+
+
+def test_p2_resonance_frequency_of_equivalent_system():
+    """Free vibration on flat rail, undamped one-layer track: the low mode's frequency
+    against √(k/m) of the equivalent system, m = Mu + Mt, k = Kt in series with the
+    linearised Hertz stiffness k_H = 1.5 P0/δ0, plus the exact 2-DOF eigenvalue."""
+    sc = _jenkins_scenario(damping=0.0)
+    flat = dipped_joint_table(0.0)
+    from crossgauge.dynamics.model import Model, PreparedTable
+
+    pc = PreparedTable(flat, sc.e_modulus, sc.poisson)
+    s0 = Model(sc, pc, pc).static_state(-8000.0)
+    s0[10] = s0[14] = -0.005  # wheel and rail given the same small downward velocity
+    r = run_model(sc, pc, pc, start_x_mm=-8000.0, end_x_mm=-8000.0 + 0.25 * sc.speed * 1e3,
+                  state0=s0)
+    z = r.rail_z_mm - np.mean(r.rail_z_mm)
+    up = np.nonzero((z[:-1] < 0) & (z[1:] >= 0))[0]
+    tz = r.t[up] - z[up] / (z[up + 1] - z[up]) * (r.t[1] - r.t[0])
+    f_sim = (len(tz) - 1) / (tz[-1] - tz[0])
+    P0 = sc.wheel_load
+    ch = pc.cells[0, 0, 0, 3]
+    d0 = (P0 / ch) ** (2 / 3)
+    kh = 1.5 * P0 / d0
+    Mu = sc.m_wheel
+    k_eq = 1.0 / (1.0 / kh + 1.0 / KT) + sc.k1z
+    f_eq = math.sqrt(k_eq / (Mu + MT)) / (2 * math.pi)
+    K = np.array([[kh + sc.k1z, -kh], [-kh, kh + KT]])
+    M = np.diag([Mu, MT])
+    f_2dof = math.sqrt(min(np.linalg.eigvals(np.linalg.solve(M, K)).real)) / (2 * math.pi)
+    print(f"P2 resonance: simulated {f_sim:.2f} Hz, sqrt(k/m) {f_eq:.2f} Hz, 2-DOF {f_2dof:.2f} Hz")
+    assert abs(f_sim / f_eq - 1.0) < 0.02
+    assert abs(f_sim / f_2dof - 1.0) < 0.005
+
+
+def test_irregularity_shapes_and_csv(tmp_path):
+    a = irr_1()
+    assert a.at(np.array([-5000.0]))[0] == pytest.approx(-8.0)
+    assert a.at(np.array([0.0, -10000.0, 500.0])) == pytest.approx([0.0, 0.0, 0.0], abs=1e-9)
+    b = irr_2()
+    assert b.at(np.array([-13000.0]))[0] == pytest.approx(5.0)
+    assert b.rail == "stock" and a.rail == "crossing"
+    c = read_irregularity_csv(REPO / "simulation" / "irregularities" / "irr_2.csv")
+    xs = np.linspace(-16000, -4000, 97)
+    assert np.max(np.abs(c.at(xs) - b.at(xs))) < 0.05  # 250 mm sampling of a 12 m sine
+    bad = tmp_path / "bad.csv"
+    bad.write_text("x,z\n0,1\n")
+    with pytest.raises(IrregularityError, match="header"):
+        read_irregularity_csv(bad)
+    bad.write_text("x_mm,dz_mm\n0,1\n0,2\n")
+    with pytest.raises(IrregularityError, match="increasing"):
+        read_irregularity_csv(bad)
+
+
+def test_bad_scenario_files(tmp_path):
+    good = (REPO / "simulation" / "virm-140.toml").read_text()
+    p = tmp_path / "s.toml"
+    p.write_text(good.replace("friction = 0.35", "friction = -1"))
+    with pytest.raises(ScenarioError, match="friction"):
+        load_scenario(p)
+    p.write_text(good.replace("[vehicle]", "[vehicle"))
+    with pytest.raises(ScenarioError, match="TOML"):
+        load_scenario(p)
+    with pytest.raises(ScenarioError, match="not found"):
+        load_scenario(tmp_path / "none.toml")
+
+
+def test_reference_crossing_s1002_140():
+    """ref.json with S1002 at 140 km/h: the maximum pressure lies on the nose 0-1000 mm
+    from TP (the paper: around 50 cm); prints the run time after the table is built."""
+    from crossgauge.damage import evaluate
+    from crossgauge.dynamics import simulate
+    from crossgauge.geometry import load_crossing
+
+    c = load_crossing(REPO / "optimisation" / "ref.json")
+    simulate(c, "S1002", scenario=load_scenario().with_(end_x=-4.9))  # builds/caches tables
+    t0 = time.perf_counter()
+    r = simulate(c, "S1002", speed_kmh=140.0)
+    dt = time.perf_counter() - t0
+    s = evaluate(r)
+    print(f"ref/S1002/140: run {dt:.2f} s, max S {s.max_pressure_mpa:.0f} MPa at "
+          f"{s.max_pressure_x_mm:.0f} mm ({s.max_pressure_patch}), transition {s.transition_x_mm} mm, "
+          f"max N {s.max_normal_force_n/1e3:.0f} kN")
+    assert s.max_pressure_patch == "nose"
+    assert 0.0 < s.max_pressure_x_mm < 1000.0
+    assert s.transition_x_mm is not None and 0.0 < s.transition_x_mm < 1000.0
+    assert 89000.0 < s.max_normal_force_n < 500000.0
