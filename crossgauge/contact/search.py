@@ -84,6 +84,8 @@ CURV_MIN = 5e-5
 PROMINENCE_MM = 0.01
 #: rad, rail-slope mismatch beyond which a contact counts as resting on an edge.
 EDGE_SLOPE_RAD = 0.1
+#: mm, half window of the wheel slope fit that gives the contact angle.
+SLOPE_HALF_MM = 0.25
 #: mm, candidate contacts more than this below the highest are ignored.
 DEPTH_MAX_MM = 30.0
 #: mm, height written where there is no rail (outside a section): far below any wheel.
@@ -191,7 +193,7 @@ class Wheel:
         self.s, self.f = self.s[ok], f[ok]
         self.s_min, self.s_max = float(self.s[0]), float(self.s[-1])
         self.step = float(step)
-        self._deriv_half = None
+        self._sg = {}  # half-window (samples) -> (F', F'') by Savitzky-Golay
 
     def F(self, s):
         """F(S) (mm) at S (mm), linear between the fine samples; NaN outside."""
@@ -205,16 +207,17 @@ class Wheel:
         Computed once per `half` for every sample by a Savitzky-Golay filter (exactly the
         local quadratic fit; at the profile ends the end window's fit), then interpolated.
         """
-        if self._deriv_half != half:
+        n_half = max(int(round(half / self.step)), 2)
+        if n_half not in self._sg:
             from scipy.signal import savgol_filter
 
-            win = 2 * max(int(round(half / self.step)), 2) + 1
-            win = min(win, len(self.s) - (1 - len(self.s) % 2))
-            self._d1 = savgol_filter(self.f, win, 2, deriv=1, delta=self.step, mode="interp")
-            self._d2 = savgol_filter(self.f, win, 2, deriv=2, delta=self.step, mode="interp")
-            self._deriv_half = half
-        return (float(np.interp(s0, self.s, self.f)), float(np.interp(s0, self.s, self._d1)),
-                float(np.interp(s0, self.s, self._d2)))
+            win = min(2 * n_half + 1, len(self.s) - (1 - len(self.s) % 2))
+            d1 = savgol_filter(self.f, win, 2, deriv=1, delta=self.step, mode="interp")
+            d2 = savgol_filter(self.f, win, 2, deriv=2, delta=self.step, mode="interp")
+            self._sg[n_half] = (d1, d2)
+        d1, d2 = self._sg[n_half]
+        return (float(np.interp(s0, self.s, self.f)), float(np.interp(s0, self.s, d1)),
+                float(np.interp(s0, self.s, d2)))
 
 
 def as_wheel(wheel, r0: float = 460.0) -> Wheel:
@@ -556,7 +559,10 @@ class ContactSearch:
         dy, du_y = 0.0, 0.0
         if 0 < j < n - 1:
             den = u[j - 1] - 2 * u[j] + u[j + 1]
-            if den < 0:
+            # refine smooth maxima only: a second difference beyond that of a 2 mm radius
+            # is a kink (rail corner, edge) whose maximum is the sample itself, where a
+            # parabola would overshoot
+            if 0 > den > -ds * ds / 2.0:
                 dy = float(np.clip(0.5 * (u[j - 1] - u[j + 1]) / den, -0.5, 0.5))
                 du_y = -0.25 * (u[j - 1] - u[j + 1]) * dy
         # parabola in ξ at that lateral position
@@ -565,7 +571,7 @@ class ContactSearch:
         if 0 < k < T.shape[0] - 1:
             tm, t0, tp = T[k - 1, j], T[k, j], T[k + 1, j]
             den = tm - 2 * t0 + tp
-            if den < 0:
+            if 0 > den > -10.0 * self.dxi**2 / self.r0:  # smooth in ξ (kinks: as above)
                 dk = float(np.clip(0.5 * (tm - tp) / den, -0.5, 0.5))
                 du_x = -0.25 * (tm - tp) * dk
         z_touch = float(u[j] + du_y + du_x)
@@ -578,9 +584,13 @@ class ContactSearch:
         if self.surface.floor_z is not None and z_c < self.surface.floor_z + 1.0:
             return None  # the flange tip over the flangeway floor is not a running contact
         s_c = float(np.clip(s_c, w.s_min, w.s_max))
-        F_c, F1, F2 = w.derivatives(s_c, self.smooth_mm)
+        # slope (contact angle) local, over ±SLOPE_HALF_MM; curvature over the expected
+        # patch: ±smooth_mm of arc, i.e. ±smooth·cos γ in S (S1002's 70° flank is 1.3 mm
+        # wide in S, a wide window in S would blend it with its neighbours)
+        _, F1, _ = w.derivatives(s_c, SLOPE_HALF_MM)
         gamma = float(np.arctan(-F1))
         cg = np.cos(gamma)
+        _, _, F2 = w.derivatives(s_c, max(self.smooth_mm * cg, SLOPE_HALF_MM))
         R_c = self.r0 + float(w.F(s_c))
         k_wx = cg / R_c
         k_wy = -F2 / (1.0 + F1 * F1) ** 1.5

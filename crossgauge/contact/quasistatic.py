@@ -1,0 +1,209 @@
+"""Quasi-static normal contact of a loaded wheel on a rail or crossing, every patch.
+
+The wheel is held at axle x (mm) and lateral wheelset displacement y_w (mm) and lowered
+until the vertical components of its Hertz normal forces carry the wheel load:
+
+    Σ_p N_p cos γ_p = load,   N_p = c_h,p δ_p^1.5,   δ_p = max(z_touch,p − z, 0) · cos γ_p,
+
+z the wheel height (axle height − r0, mm), z_touch,p the height at which patch p first
+touches (crossgauge.contact.search), γ_p its contact angle. Approximation (documented):
+the rigid vertical overlap z_touch − z is turned into the normal approach by cos γ (exact
+for a translation along the normal's vertical component of a locally plane contact);
+the patches are independent (no elastic interaction between them) and the wheelset is
+held laterally (the net lateral force Σ N_p sin γ_p is reported, not balanced). c_h,p is
+the Hertz constant for the patch curvatures A, B (REFERENCE section 3). Where Hertz is
+outside its validity (see search.py flags) the result is reported with
+hertz_valid = false.
+
+`contact_report(...)` gives the JSON-ready dict the CLI `crossgauge contact` prints.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import brentq
+
+from .hertz import hertz
+from .search import (
+    CONFORMAL,
+    EDGE,
+    VARYING,
+    Y_TAPING_CENTRED,
+    ContactPoint,
+    ContactSearchError,
+    contact_search,
+    rail_surface,
+)
+
+__all__ = ["quasistatic_contact", "contact_report", "format_report", "QuasiStaticContact", "CONVENTIONS"]
+
+CONVENTIONS = {
+    "frame": "x along the main line from the nose tip TP (mm, + in the facing direction), "
+             "y lateral (mm, 0 at the gauge line: the nose's main running edge on a crossing, "
+             "the gauge point 14 mm below the top on a plain rail; + towards the wheel's field "
+             "side, i.e. the main-route wing rail), z up (mm, 0 at the nominal running surface)",
+    "wheel": "S lateral on the wheel profile (mm, 0 at the taping line, field side +, flange at "
+             "-S); the taping line lies at y = 32.5 + y_w (centred wheelset, gauge 1435, back-to-"
+             "back 1360: 1360/2 + 70 - 1435/2)",
+    "y_mm": "lateral wheelset displacement y_w (mm), + towards the wheel's field side, which "
+            "brings its flange against the gauge face",
+    "xi_mm": "contact x minus axle x (mm), + ahead of the axle (the wheel meets a rising nose "
+             "ahead of its lowest point)",
+    "contact_angle": "slope angle of the common tangent, atan(dz/dy); + where the surface rises "
+                     "towards the field side (tread cone, flange flank about +70 deg)",
+    "wheel_height_mm": "axle height minus r0 in equilibrium (0 = taping-line circle on z = 0)",
+    "approximation": "normal approach = (z_touch - z) cos(gamma); patches independent; wheelset "
+                     "held laterally (net lateral force reported, not balanced)",
+}
+
+_FLAG_NAMES = ((CONFORMAL, "conformal"), (VARYING, "curvature_varies_within_patch"),
+               (EDGE, "edge_contact"))
+
+
+@dataclass
+class QuasiStaticContact:
+    """Equilibrium of a loaded wheel. Lengths mm, forces N, pressures MPa.
+
+    wheel_height : axle height − r0 at equilibrium.  points : every potential patch.
+    normal_force, approach, a, b, p0 : (P,) per patch (0 where not in contact).
+    """
+
+    wheel_height: float
+    points: list
+    normal_force: np.ndarray
+    approach: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    p0: np.ndarray
+    c_h: np.ndarray
+    inputs: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        patches = []
+        for k, p in enumerate(self.points):
+            n = float(self.normal_force[k])
+            patches.append({
+                "part": p.part,
+                "in_contact": n > 0.0,
+                "rail_contact_mm": {"x": p.x_rail, "y": p.y_rail, "z": p.z_rail},
+                "wheel_contact": {"s_mm": p.s_wheel, "xi_mm": p.x_contact},
+                "contact_angle_deg": math.degrees(p.gamma),
+                "contact_angle_rad": p.gamma,
+                "rolling_radius_mm": p.rolling_radius,
+                "z_touch_mm": p.z_touch,
+                "approach_mm": float(self.approach[k]),
+                "normal_force_n": n,
+                "vertical_force_n": n * math.cos(p.gamma),
+                "lateral_force_n": n * math.sin(p.gamma),
+                "a_mm": float(self.a[k]),
+                "b_mm": float(self.b[k]),
+                "p0_mpa": float(self.p0[k]),
+                "hertz_c_h_n_per_mm1_5": float(self.c_h[k]),
+                "curv_A_per_mm": p.curv_A,
+                "curv_B_per_mm": p.curv_B,
+                "curvatures_per_mm": {"wheel_rolling": p.k_wheel_x, "wheel_lateral": p.k_wheel_y,
+                                      "rail_rolling": p.k_rail_x, "rail_lateral": p.k_rail_y},
+                "hertz_valid": p.valid,
+                "validity_flags": [name for bit, name in _FLAG_NAMES if p.flags & bit],
+            })
+        total_v = float(sum(q["vertical_force_n"] for q in patches))
+        total_l = float(sum(q["lateral_force_n"] for q in patches))
+        out = dict(self.inputs)
+        out.update({
+            "wheel_height_mm": self.wheel_height,
+            "n_patches": len(patches),
+            "n_in_contact": int(sum(q["in_contact"] for q in patches)),
+            "total_vertical_force_n": total_v,
+            "total_lateral_force_n": total_l,
+            "patches": patches,
+            "conventions": dict(CONVENTIONS),
+        })
+        return out
+
+
+def _rail_label(rail) -> str:
+    return str(getattr(rail, "name", rail))
+
+
+def quasistatic_contact(rail, wheel, x_mm, y_mm, load_n, r0=460.0, e_modulus=210000.0,
+                        poisson=0.3, inclination=0.0, **search_kw) -> QuasiStaticContact:
+    """Equilibrium contact of `wheel` loaded with `load_n` (N, vertical) on `rail`.
+
+    rail : a crossing (load_crossing), "54E1"/"60E1", a rail Profile, a profile file, a
+        design .json or a slice set (see search.rail_surface).
+    wheel : "S1002", "HIT-standin", a wheel Profile or a wheel profile file.
+    x_mm : axle x (mm, crossing frame; any value on a plain rail).  y_mm : wheelset
+        displacement y_w (mm, + towards the field side).
+    load_n : vertical wheel load (N, > 0).  r0 : mm.  e_modulus : MPa.  poisson : –.
+    inclination : plain-rail cant (e.g. 1/40), ignored for crossings.
+    Raises ContactSearchError (a CrossgaugeError) for a non-positive load or no contact.
+    """
+    load = float(load_n)
+    if not (load > 0 and math.isfinite(load)):
+        raise ContactSearchError(f"load {load_n!r} N: the wheel load must be a positive number of newtons (e.g. 89000)")
+    surf = rail_surface(rail, inclination)
+    pts = contact_search(surf, wheel, float(x_mm), float(y_mm), r0=r0, **search_kw)
+    if not pts:
+        raise ContactSearchError(
+            f"no rail under the wheel at x = {x_mm} mm, y = {y_mm} mm: choose x and y over the rail")
+    gam = np.array([p.gamma for p in pts])
+    cg = np.cos(gam)
+    zt = np.array([p.z_touch for p in pts])
+    # c_h does not depend on the load: evaluate Hertz once at a unit force
+    c_h = np.array([hertz(p.curv_A, p.curv_B, 1.0, e_modulus, poisson).c_h for p in pts])
+
+    def vertical(z):
+        d = np.maximum(zt - z, 0.0) * cg
+        return float(np.sum(c_h * d**1.5 * cg))
+
+    z_hi = float(zt.max())
+    span = 1.0
+    while vertical(z_hi - span) < load:
+        span *= 2.0
+        if span > 1e3:
+            raise ContactSearchError("no equilibrium found: the contact stiffness is too low; check the profiles")
+    z = brentq(lambda zz: vertical(zz) - load, z_hi - span, z_hi, xtol=1e-12, rtol=1e-14)
+    d = np.maximum(zt - z, 0.0) * cg
+    n = c_h * d**1.5
+    a = np.zeros(len(pts))
+    b = np.zeros(len(pts))
+    p0 = np.zeros(len(pts))
+    for k, p in enumerate(pts):
+        if n[k] > 0:
+            h = hertz(p.curv_A, p.curv_B, float(n[k]), e_modulus, poisson)
+            a[k], b[k], p0[k] = h.a, h.b, h.p0
+    wname = wheel if isinstance(wheel, str) else getattr(wheel, "name", str(wheel))
+    inputs = {"rail": _rail_label(surf), "wheel": str(wname), "x_mm": float(x_mm), "y_mm": float(y_mm),
+              "load_n": load, "r0_mm": float(r0), "e_modulus_mpa": float(e_modulus),
+              "poisson": float(poisson), "inclination": float(inclination),
+              "y_taping_centred_mm": Y_TAPING_CENTRED}
+    return QuasiStaticContact(wheel_height=float(z), points=pts, normal_force=n, approach=d,
+                              a=a, b=b, p0=p0, c_h=c_h, inputs=inputs)
+
+
+def contact_report(rail, wheel, x_mm, y_mm, load_n, r0=460.0, e_modulus=210000.0,
+                   poisson=0.3, inclination=0.0, **search_kw) -> dict:
+    """`quasistatic_contact(...)` as a JSON-ready dict (units in the key names)."""
+    return quasistatic_contact(rail, wheel, x_mm, y_mm, load_n, r0=r0, e_modulus=e_modulus,
+                               poisson=poisson, inclination=inclination, **search_kw).to_dict()
+
+
+def format_report(report: dict) -> str:
+    """A few human-readable lines of a contact_report dict (for the CLI without --json)."""
+    lines = [f"{report['wheel']} on {report['rail']} at x = {report['x_mm']:g} mm, "
+             f"y = {report['y_mm']:g} mm, load {report['load_n']:g} N: wheel height "
+             f"{report['wheel_height_mm']:.4f} mm, {report['n_in_contact']} of "
+             f"{report['n_patches']} patches in contact"]
+    for q in report["patches"]:
+        r = q["rail_contact_mm"]
+        w = q["wheel_contact"]
+        flags = ", ".join(q["validity_flags"]) or "ok"
+        lines.append(
+            f"  {q['part'] or 'rail':12s} y {r['y']:7.2f} z {r['z']:7.2f} S {w['s_mm']:7.2f} "
+            f"xi {w['xi_mm']:6.1f} mm  gamma {q['contact_angle_deg']:6.2f} deg  "
+            f"N {q['normal_force_n']:9.0f} N  a {q['a_mm']:6.3f} b {q['b_mm']:6.3f} mm  "
+            f"p0 {q['p0_mpa']:7.1f} MPa  Hertz {flags}")
+    return "\n".join(lines)
