@@ -22,3 +22,10 @@ __all__ = [
     "normal_force_from_approach",
     "shape_factors",
 ]
+from crossgauge.contact.search import contact_search
+from crossgauge.contact.search import ContactPoint
+from crossgauge.contact.tables import ContactTable
+from crossgauge.contact.tables import build_contact_table
+from crossgauge.contact.tables import plain_rail_table
+from crossgauge.contact.quasistatic import quasistatic_contact
+from crossgauge.contact.quasistatic import contact_report

@@ -170,6 +170,7 @@ class ContactTable:
 
         x, y : float or array_like (broadcast together), shape Q. Outside the grid the
         values at the nearest grid edge are returned (no extrapolation).
+        The fields are stacked once on the first call (edit the arrays before querying).
         Returns a dict: every name in FIELDS -> array Q + (P,) (float); "valid" and
         "present" -> bool arrays Q + (P,), True where the bilinear weight of the valid
         (present) corners is at least 1/2. Scalar x, y give arrays of shape (P,).
@@ -179,19 +180,26 @@ class ContactTable:
         j, ty = self._weights(self.y_grid, yq)
         i1 = np.minimum(i + 1, len(self.x_grid) - 1)
         j1 = np.minimum(j + 1, len(self.y_grid) - 1)
-        w00 = ((1 - tx) * (1 - ty))[..., None]
-        w10 = (tx * (1 - ty))[..., None]
-        w01 = ((1 - tx) * ty)[..., None]
-        w11 = (tx * ty)[..., None]
-        out = {}
-        for name in FIELDS:
-            a = getattr(self, name)
-            out[name] = w00 * a[i, j] + w10 * a[i1, j] + w01 * a[i, j1] + w11 * a[i1, j1]
-        for name in BOOL_FIELDS:
-            a = getattr(self, name).astype(float)
-            v = w00 * a[i, j] + w10 * a[i1, j] + w01 * a[i, j1] + w11 * a[i1, j1]
-            out[name] = v >= 0.5
+        st = self._stacked()  # (nx, ny, P, F): one gather per corner for all fields
+        w00 = ((1 - tx) * (1 - ty))[..., None, None]
+        w10 = (tx * (1 - ty))[..., None, None]
+        w01 = ((1 - tx) * ty)[..., None, None]
+        w11 = (tx * ty)[..., None, None]
+        v = w00 * st[i, j] + w10 * st[i1, j] + w01 * st[i, j1] + w11 * st[i1, j1]
+        out = {name: v[..., k] for k, name in enumerate(FIELDS)}
+        for k, name in enumerate(BOOL_FIELDS):
+            out[name] = v[..., len(FIELDS) + k] >= 0.5
         return out
+
+    def _stacked(self) -> np.ndarray:
+        """(nx, ny, P, len(FIELDS) + len(BOOL_FIELDS)) float copy of all fields, cached."""
+        st = getattr(self, "_stack_cache", None)
+        if st is None:
+            st = np.stack([getattr(self, n) for n in FIELDS]
+                          + [getattr(self, n).astype(float) for n in BOOL_FIELDS], axis=-1)
+            st = np.ascontiguousarray(st)
+            object.__setattr__(self, "_stack_cache", st)
+        return st
 
     # --- files ---
     def save(self, path) -> Path:

@@ -1,0 +1,121 @@
+"""ContactTable: slots, bilinear query, deterministic files, plain-rail tables."""
+
+import numpy as np
+import pytest
+
+from crossgauge.contact.search import ContactSearch, rail_surface
+from crossgauge.contact.tables import (
+    BOOL_FIELDS,
+    FIELDS,
+    Z_ABSENT,
+    ContactTable,
+    build_contact_table,
+    plain_rail_table,
+)
+from crossgauge.errors import CrossgaugeError
+from crossgauge.geometry import load_crossing
+
+REF = "optimisation/ref.json"
+XG = np.array([-400.0, -100.0, 0.0, 150.0, 300.0, 450.0, 700.0, 1200.0])
+YG = np.array([-3.0, 0.0, 3.0])
+
+
+@pytest.fixture(scope="module")
+def ref():
+    return load_crossing(REF)
+
+
+@pytest.fixture(scope="module")
+def table(ref):
+    return build_contact_table(ref, "S1002", XG, YG)
+
+
+def test_shapes_and_meta(table, ref):
+    for n in FIELDS + BOOL_FIELDS:
+        assert getattr(table, n).shape == (len(XG), len(YG), 2)
+    assert table.patch_names == ("wing_main", "nose")
+    assert table.meta["crossing_hash"] == ref.hash and table.meta["wheel"] == "S1002"
+    assert np.all(np.isfinite(np.stack([getattr(table, n) for n in FIELDS])))
+    assert np.all(table.curv_A > 0) and np.all(table.curv_B > 0)
+
+
+def test_slots_wing_then_nose(table, ref):
+    pr = table.present
+    assert pr[0, :, 0].all() and not pr[0, :, 1].any()  # -400: wing only
+    assert pr[-1, :, 1].all() and not pr[-1, :, 0].any()  # 1200: nose only
+    assert pr[4, 1].all()  # 300, centred: both potential patches
+    # slot 0 lies on the main wing rail, slot 1 on the nose
+    for i, x in enumerate(XG):
+        for j in range(len(YG)):
+            if pr[i, j, 0]:
+                xc = x + table.x_contact[i, j, 0]
+                assert table.y_rail[i, j, 0] >= float(ref.wing_gauge_y(xc)[1]) - 1.0
+            if pr[i, j, 1]:
+                xc = x + table.x_contact[i, j, 1]
+                assert -1.0 <= table.y_rail[i, j, 1] <= float(ref.nose_width(xc)) + 1.0
+    assert np.all(table.z_touch[~pr] == Z_ABSENT)
+
+
+def test_table_matches_direct_search(table, ref):
+    surf = rail_surface(ref)
+    cs = ContactSearch(surf, "S1002", x_range=(300, 300))
+    pts = surf.label(cs.search(300.0, 0.0))
+    by = {p.part: p for p in pts}
+    assert table.z_touch[4, 1, 0] == pytest.approx(by["wing_main"].z_touch, abs=1e-9)
+    assert table.z_touch[4, 1, 1] == pytest.approx(by["nose"].z_touch, abs=1e-9)
+
+
+def test_query_bilinear_and_vectorised(table):
+    q = table.query(XG[4], YG[1])
+    assert q["z_touch"].shape == (2,)
+    assert q["z_touch"] == pytest.approx(table.z_touch[4, 1])
+    xm, ym = 0.5 * (XG[4] + XG[5]), 0.5 * (YG[1] + YG[2])
+    q = table.query(xm, ym)
+    expect = table.gamma[4:6, 1:3].mean(axis=(0, 1))
+    assert q["gamma"] == pytest.approx(expect)
+    xs = np.linspace(-500, 1300, 37).reshape(37, 1)
+    ys = np.linspace(-4, 4, 5).reshape(1, 5)
+    q = table.query(xs, ys)
+    assert q["z_touch"].shape == (37, 5, 2) and q["valid"].dtype == bool
+    assert q["z_touch"][0, 0] == pytest.approx(table.z_touch[0, 0])  # clamped at the edge
+
+
+def test_save_load_deterministic(table, tmp_path):
+    a, b = tmp_path / "a.npz", tmp_path / "b.npz"
+    table.save(a)
+    t2 = ContactTable.load(a)
+    t2.save(b)
+    assert a.read_bytes() == b.read_bytes()
+    for n in ("x_grid", "y_grid") + FIELDS + BOOL_FIELDS:
+        assert np.array_equal(getattr(t2, n), getattr(table, n))
+    assert t2.meta == table.meta and t2.key == table.key
+
+
+def test_load_errors(tmp_path):
+    with pytest.raises(CrossgaugeError):
+        ContactTable.load(tmp_path / "missing.npz")
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"not a zip")
+    with pytest.raises(CrossgaugeError):
+        ContactTable.load(bad)
+
+
+def test_cache_key_depends_on_wheel_and_grid(ref, table):
+    t_hit = build_contact_table(ref, "HIT-standin", XG[:2], YG[:2])
+    t_s = build_contact_table(ref, "S1002", XG[:2], YG[:2])
+    assert len({table.key, t_hit.key, t_s.key}) == 3
+
+
+def test_plain_rail_table():
+    t = plain_rail_table("54E1", "S1002", y_grid=np.arange(-4.0, 8.01, 1.0), inclination=1 / 40)
+    assert t.z_touch.shape == (1, 13, 1) and t.present.all()
+    g = t.gamma[0, :, 0]
+    assert np.degrees(g[4]) < 6.0  # centred: tread contact
+    assert np.degrees(g[-1]) > 60.0  # y_w = +8: flange contact
+    q = t.query([-1000.0, 0.0, 5000.0], 0.0)  # uniform along x
+    assert np.allclose(q["z_touch"], t.z_touch[0, 4, 0])
+    t2 = plain_rail_table("54E1", "S1002", y_grid=np.arange(-4.0, 8.01, 1.0), inclination=1 / 40,
+                          max_patches=2)
+    assert t2.patch_names == ("crown_side", "gauge_corner")
+    with pytest.raises(CrossgaugeError):
+        plain_rail_table("99E9", "S1002")
