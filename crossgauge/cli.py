@@ -109,6 +109,71 @@ def make_templates_cmd(
     _print_table(manifest, out)
 
 
+@app.command("simulate")
+def simulate_cmd(
+    design: Path = typer.Argument(..., help="Design JSON or slice set (.slcs, .csv)."),
+    wheel: str = typer.Option("S1002", "--wheel", help="S1002, HIT-standin, or a profile file."),
+    speed: float = typer.Option(140.0, "--speed", help="Speed in km/h."),
+    scenario: Optional[Path] = typer.Option(None, "--scenario",
+                                            help="Scenario TOML [default: simulation/virm-140.toml]."),
+    irregularity: Optional[str] = typer.Option(None, "--irregularity",
+                                               help="irr_1, irr_2, or a CSV (x_mm,dz_mm or x_mm,dy_mm)."),
+    output: Optional[Path] = typer.Option(None, "-o", "--output",
+                                          help="Output folder [default: out/<design>-<wheel>]."),
+    as_json: bool = typer.Option(False, "--json", help="Print summary.json to stdout."),
+    force: bool = typer.Option(False, "--force", help="Replace an output folder that has files."),
+):
+    """Run a wheelset over the crossing in the main facing direction: contact forces,
+    pressure S = 3Fn/(2 pi a b), wear index W, and where the wheel lands on the nose.
+
+    Example: crossgauge simulate optimisation/ref.json --wheel S1002 --speed 140 -o out/ref-s1002
+    """
+    from ._io import check_output_dir, staged_dir
+    from .damage import evaluate, write_outputs
+    from .dynamics import simulate
+    from .geometry import load_crossing
+
+    crossing = load_crossing(design)
+    out = output or Path("out") / f"{crossing.name}-{Path(wheel).stem}"
+    check_output_dir(out, force)
+    result = simulate(crossing, wheel, speed_kmh=speed, scenario=scenario,
+                      irregularity=irregularity, progress=_bar("simulating"))
+    summary = evaluate(result)
+    with staged_dir(out, force) as stage:
+        write_outputs(result, summary, stage)
+    if as_json:
+        typer.echo((out / "summary.json").read_text().rstrip())
+        return
+    d = summary.to_dict()
+    typer.echo(
+        f"{out}: max pressure {d['max_pressure_mpa']:.0f} MPa at x = {d['max_pressure_x_mm']:.0f} mm "
+        f"({d['max_pressure_patch']}), max normal force {d['max_normal_force_n'] / 1e3:.1f} kN, "
+        f"KS pressure {d['ks_pressure_mpa']:.0f} MPa, KS wear {d['ks_wear_n']:.1f} N, "
+        f"transition at x = {d['transition_x_mm']:.0f} mm"
+    )
+
+
+def _bar(label: str):
+    """A rich progress bar as a callable(done, total), shown on stderr."""
+    from rich.console import Console
+    from rich.progress import Progress
+
+    state = {}
+
+    def update(done, total):
+        if "p" not in state:
+            state["p"] = Progress(transient=True, console=Console(stderr=True))
+            state["p"].start()
+            state["task"] = state["p"].add_task(label, total=total)
+        p = state["p"]
+        p.update(state["task"], completed=done, total=total)
+        if done >= total:
+            p.stop()
+            del state["p"]
+
+    return update
+
+
 def _print_table(manifest: dict, out: Path) -> None:
     from rich.console import Console
     from rich.table import Table

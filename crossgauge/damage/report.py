@@ -7,11 +7,13 @@ and renamed, so a crash leaves no half-written file.
 
 from __future__ import annotations
 
+import io
 import json
-import os
 from pathlib import Path
 
 import numpy as np
+
+from .._io import atomic_write_bytes, atomic_write_text
 
 __all__ = ["write_outputs"]
 
@@ -20,17 +22,11 @@ _PATCH_COLS = ("normal_force_n", "fx_n", "fy_n", "xi", "eta", "phi_per_mm", "a_m
                "pressure_mpa", "wear_n", "gamma_rad", "x_contact_mm", "y_rail_mm", "s_wheel_mm")
 
 
-def _replace(tmp: Path, final: Path) -> Path:
-    os.replace(tmp, final)
-    return final
-
-
 def _write_json(summary, meta, path: Path) -> Path:
     d = summary.to_dict() if hasattr(summary, "to_dict") else dict(summary)
     d["run"] = {k: meta[k] for k in sorted(meta) if k != "run_s"}  # wall time is not reproducible
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(d, indent=2, sort_keys=True) + "\n", encoding="utf-8")
-    return _replace(tmp, path)
+    atomic_write_text(path, json.dumps(d, indent=2, sort_keys=True) + "\n")
+    return path
 
 
 def _write_csv(result, path: Path) -> Path:
@@ -42,17 +38,18 @@ def _write_csv(result, path: Path) -> Path:
             cols.append(arr[:, j])
             names.append(f"{c}_{p}")
     M = np.column_stack(cols)
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", encoding="utf-8", newline="\n") as fh:
-        fh.write(",".join(names) + "\n")
-        np.savetxt(fh, M, fmt="%.7g", delimiter=",")
-    return _replace(tmp, path)
+    buf = io.StringIO()
+    buf.write(",".join(names) + "\n")
+    np.savetxt(buf, M, fmt="%.7g", delimiter=",")
+    atomic_write_text(path, buf.getvalue())
+    return path
 
 
 def _save(fig, path: Path) -> Path:
-    tmp = path.with_name(path.stem + ".tmp.png")
-    fig.savefig(tmp, dpi=110, metadata={"Software": None})
-    return _replace(tmp, path)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, metadata={"Software": None})
+    atomic_write_bytes(path, buf.getvalue())
+    return path
 
 
 def _window(result):
