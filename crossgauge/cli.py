@@ -109,6 +109,28 @@ def make_templates_cmd(
     _print_table(manifest, out)
 
 
+@app.command("contact")
+def contact_cmd(
+    rail: str = typer.Option(..., "--rail", help="54E1, 60E1, a rail profile file, a design JSON or a slice set."),
+    wheel: str = typer.Option("S1002", "--wheel", help="S1002, HIT-standin, or a wheel profile file."),
+    x: float = typer.Option(0.0, "--x", help="Axle position x (mm from TP; any value on a plain rail)."),
+    y: float = typer.Option(0.0, "--y", help="Lateral wheelset displacement (mm, + towards the field side)."),
+    load: float = typer.Option(89000.0, "--load", help="Vertical wheel load (N)."),
+    as_json: bool = typer.Option(False, "--json", help="Print the full report as JSON."),
+):
+    """Quasi-static contact of one wheel on a rail profile or crossing: every patch with
+    its contact point on rail and wheel, contact angle, normal force, a, b and p0.
+
+    Example: crossgauge contact --rail optimisation/ref.json --wheel S1002 --x 400 --y 0 --load 89000
+    """
+    import json
+
+    from .contact.quasistatic import contact_report, format_report
+
+    report = contact_report(rail, wheel, x, y, load)
+    typer.echo(json.dumps(report, indent=2, sort_keys=True) if as_json else format_report(report))
+
+
 @app.command("simulate")
 def simulate_cmd(
     design: Path = typer.Argument(..., help="Design JSON or slice set (.slcs, .csv)."),

@@ -82,3 +82,16 @@ def test_model_writes_a_watertight_mesh(tmp_path, suffix):
     assert mesh.is_watertight and mesh.volume > 0
     assert mesh.bounds[0][0] == pytest.approx(-1325.0) and mesh.bounds[1][0] == pytest.approx(1350.0)
     _one_line_error(run("model", REF, "-o", str(out)))  # exists: needs --force
+
+
+def test_contact_command_reports_every_patch_as_json():
+    r = run("contact", "--rail", "54E1", "--wheel", "S1002", "--x", "0", "--y", "0",
+            "--load", "89000", "--json")
+    assert r.returncode == 0, r.stderr
+    rep = json.loads(r.stdout)
+    assert rep["total_vertical_force_n"] == pytest.approx(89000.0, rel=1e-6)
+    (patch,) = [p for p in rep["patches"] if p["in_contact"]]
+    # Hertz: p0 = 3 N / (2 pi a b) for the reported patch.
+    assert patch["p0_mpa"] == pytest.approx(3 * patch["normal_force_n"] / (2 * 3.141592653589793 * patch["a_mm"] * patch["b_mm"]), rel=1e-6)
+    _one_line_error(run("contact", "--rail", "49E1", "--load", "89000"))
+    _one_line_error(run("contact", "--rail", "54E1", "--load", "-5"))
