@@ -1,0 +1,124 @@
+"""Whole-crossing maps from vertical deviations: deviation, grinding and missing depth.
+
+The running surface (design slope <= `max_slope`, above the flangeway floor) is cut into
+cells of dx by dy mm; a cell's deviation is the median dz of its points (robust against
+the outliers left after cleaning). Empty cells (scan-line gaps) take the linear
+interpolation along x of their neighbours when those are at most `fill_mm` away, and stay
+NaN (not measured) otherwise. Grinding depth = dz where dz > grind_min_mm, missing depth
+= -dz where dz < -grind_min_mm (below that the scanner's noise decides); volumes are the
+sums of depth times cell area (mm^3).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class Maps:
+    """Cell maps, (nx, ny) float mm: `dz` (NaN: not measured or not running surface)."""
+
+    x: np.ndarray  # (nx,) cell centres, mm
+    y: np.ndarray  # (ny,)
+    dz: np.ndarray
+    design_z: np.ndarray
+    grind: np.ndarray
+    missing: np.ndarray
+    cell_area: float
+
+
+def group_median(keys: np.ndarray, values: np.ndarray, n: int) -> np.ndarray:
+    """Median of values per integer key in [0, n); NaN for empty keys."""
+    order = np.lexsort((values, keys))
+    k, v = keys[order], values[order]
+    starts = np.searchsorted(k, np.arange(n), side="left")
+    ends = np.searchsorted(k, np.arange(n), side="right")
+    cnt = ends - starts
+    out = np.full(n, np.nan)
+    has = cnt > 0
+    lo = starts[has] + (cnt[has] - 1) // 2
+    hi = starts[has] + cnt[has] // 2
+    out[has] = 0.5 * (v[lo] + v[hi])
+    return out
+
+
+def _fill_x(a: np.ndarray, dx: float, fill_mm: float) -> np.ndarray:
+    out = a.copy()
+    idx = np.arange(a.shape[0])
+    max_gap = int(fill_mm / dx)
+    for j in range(a.shape[1]):
+        col = a[:, j]
+        ok = np.isfinite(col)
+        if ok.sum() < 2:
+            continue
+        f = np.interp(idx, idx[ok], col[ok])
+        # distance (cells) to the nearest measured cell on each side
+        last = np.maximum.accumulate(np.where(ok, idx, -10**9))
+        nxt = np.minimum.accumulate(np.where(ok, idx, 10**9)[::-1])[::-1]
+        gap = nxt - last
+        use = ~ok & (gap <= max_gap + 1) & (last >= 0) & (nxt < len(idx))
+        out[use, j] = f[use]
+    return out
+
+
+def build_maps(pts: np.ndarray, dz: np.ndarray, surf, *, dx: float = 2.0, dy: float = 1.0,
+               max_slope: float = 1.0, grind_min_mm: float = 0.05,
+               fill_mm: float = 10.0) -> Maps:
+    """Maps from design-frame points (n, 3) mm and their vertical deviations dz (n,) mm."""
+    x0, x1 = surf.gx[0], surf.gx[-1]
+    y0, y1 = surf.gy[0], surf.gy[-1]
+    nx, ny = int(np.ceil((x1 - x0) / dx)), int(np.ceil((y1 - y0) / dy))
+    xc = x0 + dx * (np.arange(nx) + 0.5)
+    yc = y0 + dy * (np.arange(ny) + 0.5)
+    i = np.clip(((pts[:, 0] - x0) / dx).astype(np.int64), 0, nx - 1)
+    j = np.clip(((pts[:, 1] - y0) / dy).astype(np.int64), 0, ny - 1)
+    ok = np.isfinite(dz)
+    med = group_median((i * ny + j)[ok], dz[ok], nx * ny).reshape(nx, ny)
+    X, Y = np.meshgrid(xc, yc, indexing="ij")
+    dzd = surf.height(X.ravel(), Y.ravel()).reshape(nx, ny)
+    slope = surf.slope_at(X.ravel(), Y.ravel()).reshape(nx, ny)
+    running = np.isfinite(dzd) & (slope <= max_slope) & (dzd > surf.floor_z + 1.0)
+    med = np.where(running, _fill_x(med, dx, fill_mm), np.nan)
+    grind = np.where(med > grind_min_mm, med, 0.0)
+    grind = np.where(np.isfinite(med), grind, np.nan)
+    missing = np.where(med < -grind_min_mm, -med, 0.0)
+    missing = np.where(np.isfinite(med), missing, np.nan)
+    return Maps(xc, yc, med, dzd, grind, missing, dx * dy)
+
+
+def volumes(m: Maps) -> dict:
+    """Volumes (mm^3), largest depths and where, and the covered area (mm^2)."""
+    out = {"grind_volume_mm3": float(np.nansum(m.grind) * m.cell_area),
+           "missing_volume_mm3": float(np.nansum(m.missing) * m.cell_area),
+           "covered_area_mm2": float(np.isfinite(m.dz).sum() * m.cell_area)}
+    for key, a in (("grind", m.grind), ("missing", m.missing)):
+        if np.isfinite(a).any() and np.nanmax(a) > 0:
+            k = np.unravel_index(np.nanargmax(a), a.shape)
+            out[f"{key}_max_mm"] = float(a[k])
+            out[f"{key}_max_at_mm"] = [float(m.x[k[0]]), float(m.y[k[1]])]
+        else:
+            out[f"{key}_max_mm"] = 0.0
+            out[f"{key}_max_at_mm"] = None
+    return out
+
+
+def unreachable_zones(m: Maps, tol_mm: float) -> list[dict]:
+    """x ranges (mm) where material is missing by more than tol_mm: grinding cannot reach
+    the target there (it needs weld build-up first)."""
+    bad = np.nanmax(np.where(np.isfinite(m.missing), m.missing, 0.0), axis=1) > tol_mm
+    zones = []
+    d = np.diff(np.concatenate([[0], bad.astype(np.int8), [0]]))
+    for a, b in zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1)):
+        sl = m.missing[a:b]
+        zones.append({"x_from_mm": round(float(m.x[a]), 1), "x_to_mm": round(float(m.x[b - 1]), 1),
+                      "missing_max_mm": round(float(np.nanmax(sl)), 4)})
+    return zones
+
+
+def plan_passes(depth_mm: float, per_pass_mm: float) -> int:
+    """Grinding passes to remove depth_mm at per_pass_mm per pass."""
+    if depth_mm <= 0:
+        return 0
+    return int(np.ceil(depth_mm / per_pass_mm - 1e-9))
