@@ -38,6 +38,17 @@ def station_profile(pts: np.ndarray, dz: np.ndarray, x_s: float, crossing, *,
     k = ((pts[m, 1] - y0) / bin_mm).astype(np.int64)
     ok = (k >= 0) & (k < len(yb))
     med = group_median(k[ok], dz[m][ok], len(yb))
+    # running median over 3 bins: a bin holds one or two points of a sparse scan, and
+    # the largest of a hundred single-point bins would read the noise (3 sigma) as a void
+    st = np.vstack([np.roll(med, -1), med, np.roll(med, 1)])
+    st[0, -1] = st[2, 0] = np.nan
+    with np.errstate(all="ignore"):
+        import warnings
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            sm = np.nanmedian(st, axis=0)
+    med = np.where(np.isfinite(med), sm, np.nan)
     return yb, sec.height(yb), med
 
 

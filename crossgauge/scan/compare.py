@@ -1,0 +1,317 @@
+"""`compare`: a scan against a (target) design and its templates -> report folder.
+
+Pipeline: read -> units -> register -> clean (crop to the design, gate outliers by the
+point-to-mesh distance) -> vertical and normal deviations -> maps, volumes -> stations
+-> grinding plan, reachability, tolerance verdict -> report files (report.py), written
+through a staging folder so that a failure leaves nothing behind.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .._io import check_output_dir, staged_dir
+from ..errors import CrossgaugeError
+from .deviation import design_surface
+from .grinding import build_maps, plan_passes, unreachable_zones, volumes
+from .io import detect_units, is_profile_set, read_profile_set, read_scan
+from .register import register
+from .stations import measure_station, station_profile
+
+REPORT_SCHEMA = "crossgauge.compare/1"
+
+
+class CoverageError(CrossgaugeError):
+    """The scan does not cover what is to be measured, or is not this crossing."""
+
+
+class TemplatesMismatchError(CrossgaugeError):
+    """The templates manifest belongs to another crossing."""
+
+
+@dataclass(frozen=True)
+class CompareOptions:
+    """Tolerances and settings (mm unless stated). Defaults in brackets.
+
+    void_tol_mm [0.5]: largest void under a template before the crossing is out of
+        tolerance (exit 1). grind_tol_mm [0.3]: largest material above the edge allowed.
+    reach_tol_mm [0.1]: missing material below this is ignored for reachability.
+    grind_min_mm [0.05]: map cells closer than this to the design count as at design.
+    depth_per_pass_mm [0.2]: grinding depth per pass for the plan.
+    max_deviation_mm [10.0]: points farther from the design (normal distance) are
+        outliers. outlier_gate_mm [0.8]: points this far from the median dz of their
+        6 x 3 mm neighbourhood are outliers. map_dx_mm, map_dy_mm [2, 1]: map cells. max_slope [1.0]: running
+        surface limit for vertical measures. slab_mm, bin_mm: station profile
+        slab half-thickness and lateral bins ([3.0], [1.0]). min_band_coverage [0.5]: fraction of a
+        station's bands that must be measured. units [None = detect]: "mm" or "m".
+    init [None]: 4x4 scan-to-design transform (mm); landmarks [None]: (k, 6) pairs.
+    min_inlier_fraction [0.5], max_rmse_mm [0.15], max_uncertainty_mm [0.03]:
+        registration trust limits. plots [True]: PNG maps and plots and report.html.
+    """
+
+    void_tol_mm: float = 0.5
+    grind_tol_mm: float = 0.3
+    reach_tol_mm: float = 0.1
+    grind_min_mm: float = 0.05
+    depth_per_pass_mm: float = 0.2
+    max_deviation_mm: float = 10.0
+    outlier_gate_mm: float = 0.8
+    map_dx_mm: float = 2.0
+    map_dy_mm: float = 1.0
+    max_slope: float = 1.0
+    slab_mm: float = 3.0
+    bin_mm: float = 1.0
+    min_band_coverage: float = 0.5
+    units: str | None = None
+    init: tuple | None = None
+    landmarks: tuple | None = None
+    min_inlier_fraction: float = 0.5
+    max_rmse_mm: float = 0.15
+    max_uncertainty_mm: float = 0.03
+    plots: bool = True
+
+
+def _stations_from(crossing, templates_manifest):
+    """[(id, x, bands)] from a manifest, or from the crossing's default device."""
+    if templates_manifest is not None:
+        p = Path(templates_manifest)
+        if p.is_dir():
+            p = p / "manifest.json"
+        try:
+            man = json.loads(p.read_text(encoding="utf-8"))
+            ents = man["templates"]
+        except (OSError, ValueError, KeyError, TypeError):
+            raise CrossgaugeError(f"{p}: not a readable templates manifest.json: give the "
+                                  "manifest of a make-templates folder") from None
+        d = man.get("design", {})
+        if d.get("hash") and d["hash"] != crossing.hash:
+            raise TemplatesMismatchError(
+                f"{p}: templates are for design {d.get('name')!r} ({d['hash']}), not "
+                f"{crossing.name!r} ({crossing.hash}): make templates for this design")
+        return [(e["id"], float(e["x_mm"]), [tuple(b) for b in e["bands_mm"]]) for e in ents]
+    from ..templates import build_plates, load_device
+    from ..templates.device import default_device_path
+
+    dev = load_device(default_device_path(getattr(crossing, "n", None)))
+    return [(pl.id, float(pl.x), [tuple(b) for b in pl.edge.bands])
+            for pl in build_plates(crossing, dev)]
+
+
+def _height_difference(crossing, maps) -> dict | None:
+    """Wing rails minus nose top z (mm) along x, design and scan (paper Fig. 8a)."""
+    if not hasattr(crossing, "wing_gauge_y"):
+        return None
+    xs, dd, dm = [], [], []
+    for i, x in enumerate(maps.x):
+        if x < crossing.x_tip + 5 or x > crossing.design.section_x[-1]:
+            continue
+        g_div, g_main = (float(v) for v in crossing.wing_gauge_y(x))
+        w = float(crossing.nose_width(x))
+        nose = (maps.y >= 0) & (maps.y <= w)
+        wing = (maps.y >= g_main) | (maps.y <= g_div)
+        zd, zm = maps.design_z[i], maps.design_z[i] + maps.dz[i]
+        if not (np.isfinite(zm[nose]).any() and np.isfinite(zm[wing]).any()):
+            continue
+        xs.append(round(float(x), 1))
+        dd.append(round(float(np.nanmax(zd[wing]) - np.nanmax(zd[nose])), 4))
+        dm.append(round(float(np.nanmax(zm[wing]) - np.nanmax(zm[nose])), 4))
+    return {"x_mm": xs, "design_mm": dd, "scan_mm": dm}
+
+
+def compare(scan_path, crossing, out_dir, templates_manifest=None, options=None,
+            force: bool = False, progress=None) -> dict:
+    """Compare a scan (point cloud file or profile-set folder) with `crossing` (the target
+    design) and write the report folder `out_dir`. Returns the report dict.
+
+    Raises a CrossgaugeError subclass (nothing written) on bad input or an
+    untrustworthy registration; `report["summary"]["within_tolerance"]` gives exit 0/1.
+    """
+    opt = options or CompareOptions()
+    say = progress or (lambda m: None)
+    check_output_dir(Path(out_dir), force)
+    surf = design_surface(crossing)
+    stations = _stations_from(crossing, templates_manifest)
+    if is_profile_set(scan_path):
+        return _compare_profiles(scan_path, crossing, out_dir, stations, opt, force, say)
+    say("reading the scan")
+    cloud = read_scan(scan_path)
+    scale, units_note = detect_units(cloud.points, opt.units)
+    pts_scan = cloud.points * scale
+    say(f"registering {len(pts_scan)} points")
+    init = np.asarray(opt.init, dtype=float) if opt.init is not None else None
+    lm = np.asarray(opt.landmarks, dtype=float) if opt.landmarks is not None else None
+    if lm is not None:
+        lm = np.hstack([lm[:, :3] * scale, lm[:, 3:]])
+    reg = register(pts_scan, surf, init=init, landmarks=lm,
+                   min_inlier_fraction=opt.min_inlier_fraction, max_rmse_mm=opt.max_rmse_mm,
+                   max_uncertainty_mm=opt.max_uncertainty_mm)
+    T = reg.transform
+    # float64 all the way: the transform carries the recentring
+    pts = pts_scan @ T[:3, :3].T + T[:3, 3]
+    del pts_scan
+    say("cleaning and deviations")
+    crop = ((pts[:, 0] >= surf.gx[0]) & (pts[:, 0] <= surf.gx[-1])
+            & (pts[:, 1] >= surf.gy[0]) & (pts[:, 1] <= surf.gy[-1])
+            & (pts[:, 2] >= surf.floor_z - 15.0) & (pts[:, 2] <= surf.z_top + 20.0))
+    pts = pts[crop]
+    dn = surf.signed_distance(pts)
+    keep = np.abs(dn) <= opt.max_deviation_mm
+    n_out = int((~keep).sum())
+    pts, dn = pts[keep], dn[keep]
+    dz = surf.vertical(pts)
+    # Local gate: wear is smooth over a few mm, spurious returns are not. A point more
+    # than outlier_gate_mm from the median dz of its 6 x 3 mm neighbourhood is dropped.
+    cx = ((pts[:, 0] - surf.gx[0]) / 6.0).astype(np.int64)
+    cy = ((pts[:, 1] - surf.gy[0]) / 3.0).astype(np.int64)
+    key = cx * (int((surf.gy[-1] - surf.gy[0]) / 3.0) + 2) + cy
+    fin = np.isfinite(dz)
+    uk, inv = np.unique(key, return_inverse=True)
+    from .grinding import group_median as _gm
+
+    cmed = _gm(inv[fin], dz[fin], len(uk))[inv]
+    good = ~fin | (np.abs(dz - cmed) <= opt.outlier_gate_mm)
+    n_out += int((~good).sum())
+    pts, dn, dz = pts[good], dn[good], dz[good]
+    maps = build_maps(pts, dz, surf, dx=opt.map_dx_mm, dy=opt.map_dy_mm,
+                      max_slope=opt.max_slope, grind_min_mm=opt.grind_min_mm)
+    vol = volumes(maps)
+    say("stations")
+    st_out, profiles = [], []
+    for sid, x, bands in stations:
+        yb, zd, med = station_profile(pts, dz, x, crossing, slab_mm=opt.slab_mm, bin_mm=opt.bin_mm)
+        m = measure_station(yb, zd, med, bands, opt.bin_mm)
+        if m["band_coverage"] < opt.min_band_coverage:
+            raise CoverageError(
+                f"the scan covers {100 * m['band_coverage']:.0f} % of template {sid}'s bands "
+                f"at x = {x:.0f} mm (need {100 * opt.min_band_coverage:.0f} %): scan the "
+                "whole crossing from before the first to past the last template")
+        gm = m["grind_max_mm"] or 0.0
+        m = {"id": sid, "x_mm": round(x, 3), **m,
+             "grind_passes": plan_passes(gm if gm > opt.grind_min_mm else 0.0,
+                                         opt.depth_per_pass_mm)}
+        st_out.append(m)
+        profiles.append((sid, x, yb, zd, med, bands))
+    zones = unreachable_zones(maps, opt.reach_tol_mm)
+    within = all((s["void_max_mm"] or 0) <= opt.void_tol_mm and
+                 (s["grind_max_mm"] or 0) <= opt.grind_tol_mm for s in st_out)
+    report = {
+        "schema": REPORT_SCHEMA,
+        "sign_convention": "negative: material missing (below the design); positive: "
+                           "material above the design (to grind)",
+        "measures": {
+            "stations, maps, volumes": "vertical dz = z_scan - z_design(x, y) (exact sections)",
+            "scan PLY scalar, cleaning, registration": "signed point-to-mesh distance "
+                                                       "(Open3D RaycastingScene, float64 re-projection)"},
+        "scan": {"file": Path(scan_path).name, "points": int(len(cloud.points)),
+                 "units": units_note, "scale_to_mm": scale, "cropped_points": int(len(pts)),
+                 "outliers_removed": n_out},
+        "design": {"name": crossing.name, "hash": crossing.hash,
+                   "kind": getattr(crossing, "kind", "")},
+        "registration": {
+            "rmse_mm": round(reg.rmse_mm, 5), "inlier_fraction": round(reg.inlier_fraction, 5),
+            "sigma_mm": round(reg.sigma_mm, 5), "uncertainty_mm": round(reg.uncertainty_mm, 5),
+            "points_used": reg.points_used, "method": reg.method,
+            "transform_scan_to_design_mm": [[round(float(v), 10) for v in r] for r in T]},
+        "options": {k: v for k, v in asdict(opt).items() if k not in ("init", "landmarks")},
+        "stations": st_out,
+        "height_difference": _height_difference(crossing, maps),
+        "summary": {
+            "grind_volume_mm3": round(vol["grind_volume_mm3"], 2),
+            "missing_volume_mm3": round(vol["missing_volume_mm3"], 2),
+            "grind_max_mm": round(vol["grind_max_mm"], 4), "grind_max_at_mm": vol["grind_max_at_mm"],
+            "missing_max_mm": round(vol["missing_max_mm"], 4),
+            "missing_max_at_mm": vol["missing_max_at_mm"],
+            "covered_area_mm2": round(vol["covered_area_mm2"], 1),
+            "reachable_by_grinding": not zones,
+            "unreachable_zones": zones,
+            "grind_passes_max": max((s["grind_passes"] for s in st_out), default=0),
+            "within_tolerance": bool(within),
+            "exit_code": 0 if within else 1,
+        },
+    }
+    say("writing the report")
+    from .report import write_report
+
+    with staged_dir(Path(out_dir), force) as stage:
+        write_report(stage, report, pts, dn, dz, maps, profiles, opt)
+    return report
+
+
+def _compare_profiles(path, crossing, out_dir, stations, opt, force, say) -> dict:
+    """A profile set: each profile is aligned in 2-D (y, z shift and tilt) to the design
+    section at its station, trimmed, then measured like a scan station."""
+    ps = read_profile_set(path)
+    st_out, profiles = [], []
+    worst_rmse, worst_frac = 0.0, 1.0
+    tmpl = {round(x, 1): (sid, bands) for sid, x, bands in stations}
+    for x, prof, name in zip(ps.x_mm, ps.profiles, ps.names):
+        sec = crossing.section(float(x), max_step=0.25)
+        p = prof.copy()
+        # coarse: match the highest points, then 2-D point-to-curve ICP with trimming
+        p[:, 1] += np.max(sec.surface[:, 1]) - np.max(p[:, 1])
+        p[:, 0] += np.median(sec.surface[:, 0]) - np.median(p[:, 0])
+        dmax = 20.0
+        for it in range(60):
+            z = sec.height(p[:, 0])
+            r = p[:, 1] - z
+            slope = (sec.height(p[:, 0] + 0.05) - sec.height(p[:, 0] - 0.05)) / 0.1
+            ok = np.isfinite(r) & np.isfinite(slope) & (np.abs(r) < dmax) & (np.abs(slope) < 3)
+            if ok.sum() < 10:
+                raise CoverageError(f"profile {name}: does not match the design section at x = "
+                                    f"{x:.0f} mm: check its station in stations.csv")
+            # small motion (dy, dz, tilt a about the centroid): p' = p + (dy - a (z - zc),
+            # dz + a (y - yc)); residual r' = r + dz + a (y - yc) - slope (dy - a (z - zc))
+            yc, zc = p[ok, 0].mean(), p[ok, 1].mean()
+            A = np.column_stack([-slope[ok], np.ones(ok.sum()),
+                                 (p[ok, 0] - yc) + slope[ok] * (p[ok, 1] - zc)])
+            sol, *_ = np.linalg.lstsq(A, -r[ok], rcond=None)
+            ca, sa = np.cos(sol[2]), np.sin(sol[2])
+            q = p - [yc, zc]
+            p = np.column_stack([ca * q[:, 0] - sa * q[:, 1], sa * q[:, 0] + ca * q[:, 1]]) + [yc, zc]
+            p += [sol[0], sol[1]]
+            dmax = max(dmax * 0.6, 0.3)
+            if np.abs(sol).max() < 1e-7:
+                break
+        r = p[:, 1] - sec.height(p[:, 0])
+        inl = np.isfinite(r) & (np.abs(r) < 0.1)
+        worst_frac = min(worst_frac, float(inl.mean()))
+        worst_rmse = max(worst_rmse, float(np.sqrt(np.mean(r[inl] ** 2))) if inl.any() else 9.0)
+        pts = np.column_stack([np.full(len(p), x), p])
+        dz = r
+        sid, bands = tmpl.get(round(float(x), 1), (name, [tuple(sec.y_range)]))
+        yb, zd, med = station_profile(pts, dz, x, crossing, slab_mm=opt.slab_mm, bin_mm=opt.bin_mm)
+        m = measure_station(yb, zd, med, bands, opt.bin_mm)
+        gm = m["grind_max_mm"] or 0.0
+        st_out.append({"id": sid, "x_mm": round(float(x), 3), **m, "grind_passes": plan_passes(
+            gm if gm > opt.grind_min_mm else 0.0, opt.depth_per_pass_mm)})
+        profiles.append((sid, x, yb, zd, med, bands))
+    if worst_frac < opt.min_inlier_fraction:
+        from .register import HELP, RegistrationError
+
+        raise RegistrationError(f"profile registration not trustworthy (inlier fraction "
+                                f"{worst_frac:.2f}): {HELP}")
+    within = all((s["void_max_mm"] or 0) <= opt.void_tol_mm and
+                 (s["grind_max_mm"] or 0) <= opt.grind_tol_mm for s in st_out)
+    vmax = max((s["void_max_mm"] or 0) for s in st_out)
+    report = {
+        "schema": REPORT_SCHEMA, "sign_convention": "negative: material missing; positive: above",
+        "scan": {"file": Path(path).name, "profiles": len(ps.x_mm), "kind": "profile set"},
+        "design": {"name": crossing.name, "hash": crossing.hash},
+        "registration": {"rmse_mm": round(worst_rmse, 5), "inlier_fraction": round(worst_frac, 5),
+                         "method": "per-profile 2-D trimmed ICP (y, z, tilt)"},
+        "options": {k: v for k, v in asdict(opt).items() if k not in ("init", "landmarks")},
+        "stations": st_out, "height_difference": None,
+        "summary": {"grind_volume_mm3": None, "missing_volume_mm3": None,
+                    "missing_max_mm": vmax, "reachable_by_grinding": vmax <= opt.reach_tol_mm,
+                    "unreachable_zones": [], "within_tolerance": bool(within),
+                    "exit_code": 0 if within else 1},
+    }
+    from .report import write_report
+
+    with staged_dir(Path(out_dir), force) as stage:
+        write_report(stage, report, None, None, None, None, profiles, opt)
+    return report

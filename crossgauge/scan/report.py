@@ -1,0 +1,135 @@
+"""Report files of `compare`, written into a staging folder.
+
+- ``report.json``: the report dict (schema ``crossgauge.compare/1``; keys `registration`
+  {rmse_mm, inlier_fraction, sigma_mm, uncertainty_mm, transform_scan_to_design_mm, ...},
+  `stations` [{id, x_mm, void_area_mm2, void_max_mm, void_max_y_mm, grind_area_mm2,
+  grind_max_mm, grind_max_y_mm, rest_points_y_mm, rest_offset_mm, flangeways,
+  grind_passes, bands_mm, band_coverage}], `summary` {grind_volume_mm3,
+  missing_volume_mm3, reachable_by_grinding, unreachable_zones, within_tolerance,
+  exit_code, ...}, `height_difference` {x_mm, design_mm, scan_mm}).
+- ``stations.csv``: one row per station.
+- ``scan_deviation.ply``: cleaned points in the design frame (mm, double) with
+  ``scalar_signed_distance_mm`` (point-to-mesh) and ``scalar_dz_mm`` (vertical) (float).
+- ``deviation_map.png``, ``grinding_map.png``, ``height_difference.png``,
+  ``station_<id>.png``, and ``report.html`` with the PNGs embedded (base64).
+"""
+
+from __future__ import annotations
+
+import base64
+import csv
+import html
+import io
+import json
+
+import numpy as np
+
+from .._io import atomic_write_bytes, atomic_write_text
+from .io import write_ply
+
+CSV_COLS = ["id", "x_mm", "void_area_mm2", "void_max_mm", "void_max_y_mm", "grind_area_mm2",
+            "grind_max_mm", "grind_max_y_mm", "grind_passes", "band_coverage"]
+
+
+def _png(fig) -> bytes:
+    buf = io.BytesIO()
+    # no date metadata: same report, same bytes
+    fig.savefig(buf, format="png", dpi=110, metadata={"Software": None})
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def write_report(stage, report, pts, dn, dz, maps, profiles, opt) -> None:
+    atomic_write_text(stage / "report.json", json.dumps(report, indent=2, sort_keys=True) + "\n")
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(CSV_COLS)
+    for s in report["stations"]:
+        w.writerow(["" if s.get(c) is None else s.get(c) for c in CSV_COLS])
+    atomic_write_text(stage / "stations.csv", buf.getvalue())
+    if pts is not None:
+        atomic_write_bytes(stage / "scan_deviation.ply", write_ply(
+            pts, scalars={"scalar_signed_distance_mm": dn.astype(np.float32),
+                          "scalar_dz_mm": np.nan_to_num(dz, nan=0.0).astype(np.float32)}))
+    if not opt.plots:
+        return
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    images = []
+    if maps is not None:
+        for name, arr, title, cmap, lim in (
+            ("deviation_map.png", maps.dz, "Vertical deviation dz (mm): - missing, + above",
+             "RdBu_r", max(0.2, float(np.nanpercentile(np.abs(maps.dz), 99.5)) if np.isfinite(maps.dz).any() else 1)),
+            ("grinding_map.png", maps.grind, "Depth to grind (mm)", "viridis", None),
+        ):
+            fig, ax = plt.subplots(figsize=(11, 3.2))
+            kw = dict(vmin=-lim, vmax=lim) if lim else dict(vmin=0)
+            im = ax.imshow(arr.T, origin="lower", aspect="auto", cmap=cmap,
+                           extent=[maps.x[0], maps.x[-1], maps.y[0], maps.y[-1]], **kw)
+            fig.colorbar(im, ax=ax, label="mm")
+            ax.set_xlabel("x from TP (mm)")
+            ax.set_ylabel("y (mm)")
+            ax.set_title(title)
+            fig.tight_layout()
+            data = _png(fig)
+            atomic_write_bytes(stage / name, data)
+            images.append((name, data))
+    hd = report.get("height_difference")
+    if hd and hd["x_mm"]:
+        fig, ax = plt.subplots(figsize=(8, 3))
+        ax.plot(hd["x_mm"], hd["design_mm"], label="design")
+        ax.plot(hd["x_mm"], hd["scan_mm"], label="scan")
+        ax.set_xlabel("x from TP (mm)")
+        ax.set_ylabel("wing rail - nose (mm)")
+        ax.legend()
+        fig.tight_layout()
+        data = _png(fig)
+        atomic_write_bytes(stage / "height_difference.png", data)
+        images.append(("height_difference.png", data))
+    for sid, x, yb, zd, med, bands in profiles:
+        fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 4.2), sharex=True)
+        a1.plot(yb, zd, "k-", lw=1, label="design / template edge")
+        a1.plot(yb, zd + med, "r.", ms=2, label="scan")
+        for a, b in bands:
+            a1.axvspan(a, b, color="0.9")
+        a1.set_ylabel("z (mm)")
+        a1.legend(fontsize=7)
+        a1.set_title(f"{sid} at x = {x:.0f} mm")
+        a2.plot(yb, med, "b.", ms=2)
+        a2.axhline(0, color="k", lw=0.5)
+        a2.set_ylabel("dz (mm)")
+        a2.set_xlabel("y (mm)")
+        fig.tight_layout()
+        name = f"station_{sid}.png"
+        data = _png(fig)
+        atomic_write_bytes(stage / name, data)
+        images.append((name, data))
+    s = report["summary"]
+    verdict = "WITHIN TOLERANCE" if s["within_tolerance"] else "OUTSIDE TOLERANCE"
+    rows = "".join(
+        "<tr>" + "".join(f"<td>{html.escape(str(st.get(c, '')))}</td>" for c in CSV_COLS) + "</tr>"
+        for st in report["stations"])
+    imgs = "".join(f'<h3>{html.escape(n)}</h3><img alt="{html.escape(n)}" style="max-width:100%" '
+                   f'src="data:image/png;base64,{base64.b64encode(d).decode()}">' for n, d in images)
+    reg = report["registration"]
+    page = f"""<!doctype html><html><head><meta charset="utf-8">
+<meta name="viewport" content="width=device-width, initial-scale=1">
+<title>crossgauge compare: {html.escape(report['design']['name'])}</title>
+<style>body{{font-family:sans-serif;margin:1em}}td,th{{border:1px solid #ccc;padding:2px 6px}}
+table{{border-collapse:collapse;font-size:90%}}.v{{font-size:150%;font-weight:bold}}</style></head><body>
+<h1>Scan {html.escape(report['scan']['file'])} against {html.escape(report['design']['name'])}
+({html.escape(report['design']['hash'])})</h1>
+<p class="v">{verdict}</p>
+<p>Sign: negative = material missing, positive = material above the design (to grind).</p>
+<p>Registration RMSE {reg['rmse_mm']} mm, inlier fraction {reg['inlier_fraction']}.
+Grind volume {s.get('grind_volume_mm3')} mm&sup3;, missing volume {s.get('missing_volume_mm3')} mm&sup3;.
+Reachable by grinding: {s['reachable_by_grinding']}.</p>
+<table><tr>{''.join(f'<th>{c}</th>' for c in CSV_COLS)}</tr>{rows}</table>
+{imgs}</body></html>
+"""
+    atomic_write_text(stage / "report.html", page)
