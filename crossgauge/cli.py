@@ -84,8 +84,10 @@ def make_templates_cmd(
     r12: bool = typer.Option(False, "--r12", help="DXF R12 POLYLINEs for old cutting controllers."),
     force: bool = typer.Option(False, "--force", help="Replace an output folder that has files."),
 ):
-    """Make the measuring-device package: plate DXFs and STLs, cutting sheet, bar,
-    assembly, drawing sheet and manifest.
+    """Make the measuring device: template plates (DXF, STL), sheet, bar, assembly.
+
+    Writes plate DXFs and STLs, the nested cutting sheet, the bar, assembly.stl, a
+    drawing sheet and manifest.json.
 
     Example: crossgauge make-templates optimisation/ref.json -o out/ref-templates
     """
@@ -118,8 +120,10 @@ def contact_cmd(
     load: float = typer.Option(89000.0, "--load", help="Vertical wheel load (N)."),
     as_json: bool = typer.Option(False, "--json", help="Print the full report as JSON."),
 ):
-    """Quasi-static contact of one wheel on a rail profile or crossing: every patch with
-    its contact point on rail and wheel, contact angle, normal force, a, b and p0.
+    """Quasi-static contact of one wheel on a rail profile or crossing.
+
+    Every patch with its contact point on rail and wheel, contact angle, normal force,
+    a, b and p0.
 
     Example: crossgauge contact --rail optimisation/ref.json --wheel S1002 --x 400 --y 0 --load 89000
     """
@@ -145,8 +149,10 @@ def simulate_cmd(
     as_json: bool = typer.Option(False, "--json", help="Print summary.json to stdout."),
     force: bool = typer.Option(False, "--force", help="Replace an output folder that has files."),
 ):
-    """Run a wheelset over the crossing in the main facing direction: contact forces,
-    pressure S = 3Fn/(2 pi a b), wear index W, and where the wheel lands on the nose.
+    """Run a wheelset over the crossing: forces, pressure, wear, fatigue zone.
+
+    Main facing direction: contact forces, pressure S = 3Fn/(2 pi a b), wear index W,
+    and where the wheel lands on the nose.
 
     Example: crossgauge simulate optimisation/ref.json --wheel S1002 --speed 140 -o out/ref-s1002
     """
@@ -173,6 +179,204 @@ def simulate_cmd(
         f"KS pressure {d['ks_pressure_mpa']:.0f} MPa, KS wear {d['ks_wear_n']:.1f} N, "
         f"transition at x = {d['transition_x_mm']:.0f} mm"
     )
+
+
+def _read_matrix(path: Path, what: str):
+    """A 4x4 rigid transform from JSON ([[...]] or {"matrix": [[...]]}) or whitespace text."""
+    import json
+
+    import numpy as np
+
+    try:
+        text = path.read_text()
+        data = json.loads(text) if path.suffix.lower() == ".json" else None
+        if isinstance(data, dict):
+            data = data.get("matrix", data.get("transform"))
+        m = np.asarray(data if data is not None else np.loadtxt(path, ndmin=2), dtype=float)
+    except (OSError, ValueError, TypeError) as err:
+        raise CrossgaugeError(f"{what} {path}: cannot read a 4x4 matrix ({err}); "
+                              f"give JSON [[r11,r12,r13,tx],...] or 4 lines of 4 numbers") from None
+    if m.shape != (4, 4):
+        raise CrossgaugeError(f"{what} {path}: has shape {m.shape}, give a 4x4 transform (mm)")
+    return m
+
+
+@app.command("compare")
+def compare_cmd(
+    scan: Path = typer.Argument(..., help="Point cloud (.ply .pcd .xyz .pts .csv) or a folder of profiles (.csv, .ban)."),
+    design: Path = typer.Option(..., "--design", help="Target design JSON or slice set."),
+    templates: Optional[Path] = typer.Option(None, "--templates",
+                                             help="manifest.json of a template package [default: the crossing's default device]."),
+    output: Optional[Path] = typer.Option(None, "-o", "--output",
+                                          help="Report folder [default: out/compare-<scan>]."),
+    units: Optional[str] = typer.Option(None, "--units", help="Scan units mm or m [default: from the extent]."),
+    init: Optional[Path] = typer.Option(None, "--init", help="Initial scan-to-design transform, 4x4 (JSON or text, mm)."),
+    landmarks: Optional[Path] = typer.Option(None, "--landmarks",
+                                             help="CSV of point pairs: scan x,y,z then design x,y,z (mm), three or more."),
+    void_tol: float = typer.Option(0.5, "--void-tol", help="Largest void under a template within tolerance (mm)."),
+    grind_tol: float = typer.Option(0.3, "--grind-tol", help="Largest material above the template edge within tolerance (mm)."),
+    depth_per_pass: float = typer.Option(0.2, "--depth-per-pass", help="Grinding depth per pass for the plan (mm)."),
+    plots: bool = typer.Option(True, "--plots/--no-plots", help="Write PNG maps, profile plots and report.html."),
+    force: bool = typer.Option(False, "--force", help="Replace an output folder that has files."),
+):
+    """Compare a laser scan with the design and templates: voids, grinding plan.
+
+    Registration, signed deviations (negative: material missing, positive: above the
+    design), voids and grinding targets per template station, grinding plan.
+    Exit 0 within tolerance, 1 outside, 2 bad input.
+
+    Example: crossgauge compare samples/scans/ref_worn.ply --design optimisation/ref.json -o out/worn
+    """
+    import json
+
+    import numpy as np
+
+    from .geometry import load_crossing
+    from .scan import CompareOptions, compare
+
+    if units not in (None, "mm", "m"):
+        raise CrossgaugeError(f"--units {units}: give mm or m")
+    lm = None
+    if landmarks is not None:
+        try:
+            lm = np.loadtxt(landmarks, delimiter=",", ndmin=2, comments="#")
+        except (OSError, ValueError) as err:
+            raise CrossgaugeError(f"--landmarks {landmarks}: cannot read ({err}); give CSV rows "
+                                  f"sx,sy,sz,dx,dy,dz in mm") from None
+        if lm.shape[1] != 6 or len(lm) < 3:
+            raise CrossgaugeError(f"--landmarks {landmarks}: give three or more rows of 6 numbers "
+                                  f"(scan x,y,z, design x,y,z)")
+        lm = tuple(map(tuple, lm))
+    T0 = tuple(map(tuple, _read_matrix(init, "--init"))) if init is not None else None
+    opt = CompareOptions(void_tol_mm=void_tol, grind_tol_mm=grind_tol, depth_per_pass_mm=depth_per_pass,
+                         units=units, init=T0, landmarks=lm, plots=plots)
+    crossing = load_crossing(design)
+    out = output or Path("out") / f"compare-{scan.stem}"
+    manifest = None
+    if templates is not None:
+        try:
+            manifest = json.loads(templates.read_text())
+        except (OSError, ValueError) as err:
+            raise CrossgaugeError(f"--templates {templates}: not a readable manifest.json ({err}); "
+                                  f"give the manifest.json of a make-templates package") from None
+    report = compare(scan, crossing, out, templates_manifest=manifest, options=opt, force=force,
+                     progress=_progress())
+    reg, s = report["registration"], report["summary"]
+    ok = bool(s["within_tolerance"])
+    typer.echo(
+        f"{out}: registration RMSE {reg['rmse_mm']:.3f} mm, inliers {reg['inlier_fraction']:.0%}; "
+        f"grind {s['grind_volume_mm3'] / 1e3:.1f} cm³, missing {s['missing_volume_mm3'] / 1e3:.1f} cm³; "
+        f"target {'reachable' if s['reachable_by_grinding'] else 'NOT reachable'} by grinding; "
+        f"{'within' if ok else 'OUTSIDE'} tolerance"
+    )
+    if not ok:
+        raise typer.Exit(1)
+
+
+@app.command("synth-scan")
+def synth_scan_cmd(
+    design: Path = typer.Argument(..., help="Design JSON or slice set to scan."),
+    output: Path = typer.Option(..., "-o", "--output", help="Scan file: .ply .pcd .xyz .pts or .csv."),
+    wear: Optional[Path] = typer.Option(None, "--wear", help="Wear JSON: a list of patches (crossgauge.scan.wear) [default: as designed]."),
+    pose: str = typer.Option("random", "--pose", help="random (seeded), identity, or a 4x4 design-to-scan transform file."),
+    units: str = typer.Option("mm", "--units", help="Units written: mm or m."),
+    noise: float = typer.Option(0.02, "--noise", help="Gaussian noise, standard deviation (mm)."),
+    outliers: float = typer.Option(0.001, "--outliers", help="Fraction of outlier points."),
+    line_spacing: float = typer.Option(1.0, "--line-spacing", help="Scan line spacing along the crossing (mm)."),
+    point_spacing: float = typer.Option(0.3, "--point-spacing", help="Point spacing along a scan line (mm)."),
+    seed: int = typer.Option(0, "--seed", help="Random seed (same seed, same bytes)."),
+    normals: bool = typer.Option(False, "--normals", help="Write normals."),
+    colours: bool = typer.Option(False, "--colours", help="Write colours."),
+    ascii_: bool = typer.Option(False, "--ascii", help="ASCII PLY/PCD instead of binary."),
+    force: bool = typer.Option(False, "--force", help="Overwrite existing scan and truth files."),
+):
+    """Make a realistic synthetic scan of a design, with its truth beside it.
+
+    Scan lines, occlusion, noise, outliers, a rigid pose, wear or weld build-up; the
+    applied pose and wear go to <scan>.truth.json.
+
+    Example: crossgauge synth-scan optimisation/ref.json --wear worn.json -o worn.ply
+    """
+    import json
+
+    from .geometry import load_crossing
+    from .scan import synth_scan
+
+    wear_list = []
+    if wear is not None:
+        try:
+            wear_list = json.loads(wear.read_text())
+        except (OSError, ValueError) as err:
+            raise CrossgaugeError(f"--wear {wear}: not readable JSON ({err}); give a list of patches") from None
+    if pose in ("random", "identity"):
+        pose_arg = pose
+    else:
+        pose_arg = _read_matrix(Path(pose), "--pose")
+    crossing = load_crossing(design)
+    truth = synth_scan(crossing, output, wear=wear_list, pose=pose_arg, units=units, noise_mm=noise,
+                       outlier_fraction=outliers, line_mm=line_spacing, point_mm=point_spacing,
+                       seed=seed, normals=normals, colours=colours, binary=not ascii_, force=force)
+    typer.echo(f"{output}: {truth['points']} points ({units}); truth in {output.name}.truth.json")
+
+
+@app.command("optimise")
+def optimise_cmd(
+    problem: Path = typer.Argument(..., help="Problem TOML (optimisation/opt1.toml)."),
+    output: Optional[Path] = typer.Option(None, "-o", "--output",
+                                          help="Optimum design JSON [default: the problem's output]."),
+    workers: Optional[int] = typer.Option(None, "--workers", help="Local worker processes [default: cores]."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler address tcp://host:port."),
+    resume: bool = typer.Option(False, "--resume", help="Continue an interrupted run from its history file."),
+):
+    """Optimise a crossing geometry (Multipoint Approximation Method).
+
+    Writes the optimum design, its history (JSONL, appended as evaluations finish) and
+    plots.
+
+    Example: crossgauge optimise optimisation/opt1.toml -o optimisation/opt1.json
+    """
+    from .optimise.crossing import optimise_problem
+
+    if workers is not None and workers < 1:
+        raise CrossgaugeError(f"--workers {workers}: give 1 or more")
+    s = optimise_problem(problem, output, workers=workers, scheduler=scheduler, resume=resume,
+                         progress=_progress())
+    typer.echo(f"{s['files'][0]}: objective {s['objective']:.4f} (ref = 1), max g {s['max_g']:.3f}, "
+               f"{s['nfev']} evaluations, {s['wall_s']:.0f} s; {s['message']}")
+
+
+@app.command("robustness")
+def robustness_cmd(
+    designs: list[Path] = typer.Argument(..., help="Design JSONs (ref, opt1, opt2, ...)."),
+    output: Path = typer.Option(Path("out/robustness"), "-o", "--output", help="Output folder."),
+    wheel: Optional[list[str]] = typer.Option(None, "--wheel", help="Wheel (repeat) [default: S1002 and HIT-standin]."),
+    irregularity: Optional[list[str]] = typer.Option(None, "--irregularity",
+                                                     help="irr_1, irr_2 or CSV (repeat) [default: irr_1 and irr_2]."),
+    speed: float = typer.Option(140.0, "--speed", help="Speed in km/h."),
+    force: bool = typer.Option(False, "--force", help="Replace an output folder that has files."),
+):
+    """Designs under track irregularities: maximum pressure and its location.
+
+    For each wheel and irregularity (the paper's Figures 21-22): a table, CSV, JSON and
+    plots.
+
+    Example: crossgauge robustness optimisation/ref.json optimisation/opt1.json optimisation/opt2.json
+    """
+    from .optimise.robustness import robustness
+
+    res = robustness(designs, output, wheels=tuple(wheel or ("S1002", "HIT-standin")),
+                     irregularities=tuple(irregularity or ("irr_1", "irr_2")), speed_kmh=speed,
+                     force=force, progress=_progress())
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"{output}: maximum pressure under irregularities, {speed:g} km/h")
+    for col in ("design", "wheel", "irregularity", "max p MPa", "at x mm", "in band"):
+        table.add_column(col)
+    for r in res["rows"]:
+        table.add_row(r["design"], r["wheel"], r["irregularity"], f"{r['max_pressure_mpa']:.0f}",
+                      f"{r['max_pressure_x_mm']:.0f}", {True: "yes", False: "NO"}.get(r.get("in_band"), "-"))
+    Console().print(table)
 
 
 def _bar(label: str):
@@ -213,7 +417,10 @@ def _print_table(manifest: dict, out: Path) -> None:
 
 def main() -> None:
     try:
-        app(standalone_mode=False)
+        # standalone_mode=False returns the code of a typer.Exit (compare's exit 1)
+        rc = app(standalone_mode=False)
+        if isinstance(rc, int) and rc:
+            sys.exit(rc)
     except CrossgaugeError as err:
         typer.echo(f"crossgauge: error: {err}", err=True)
         sys.exit(2)
