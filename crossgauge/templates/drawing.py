@@ -11,6 +11,12 @@ import numpy as np
 from .._io import atomic_write_bytes
 
 
+def _title(ax, text: str, size: float) -> None:
+    # A plain text at the top of the axes: set_title re-computes its position against
+    # every tick label at each draw, a quarter of the sheet's drawing time.
+    ax.text(0.5, 1.01, text, fontsize=size, ha="center", va="bottom", transform=ax.transAxes)
+
+
 def _plan(ax, crossing, device, plates):
     x0, x1 = device.bar_x_range
     xs = np.linspace(max(x0, crossing.x_extent[0]), min(x1, crossing.x_extent[1]), 160)
@@ -38,7 +44,7 @@ def _plan(ax, crossing, device, plates):
     ax.text(0.0, ax.get_ylim()[0], " TP", fontsize=7, va="bottom")
     ax.set_xlabel("x from TP [mm]  (facing direction of travel →)")
     ax.set_ylabel("y [mm]")
-    ax.set_title("Plan: templates (red) on the bar over the crossing running edges", fontsize=9)
+    _title(ax, "Plan: templates (red) on the bar over the crossing running edges", 9)
     ax.legend(fontsize=7, loc="lower right")
     ax.grid(alpha=0.3)
 
@@ -53,8 +59,8 @@ def _profile(ax, plate, outline, crossing, device):
         ax.plot([a, b], [plate.edge.z_min - 6] * 2, color="tab:green", lw=2)
     w, h = plate.size
     yl, yr = plate.edge.y_range
-    ax.set_title(f"{plate.id}  x = {plate.x:+.0f} mm   plate {w:.1f} x {h:.1f} x "
-                 f"{device.plate_thickness_mm:g}", fontsize=7)
+    _title(ax, f"{plate.id}  x = {plate.x:+.0f} mm   plate {w:.1f} x {h:.1f} x "
+               f"{device.plate_thickness_mm:g}", 7)
     ax.annotate("", (yl, device.datum_height_mm + 6), (yr, device.datum_height_mm + 6),
                 arrowprops=dict(arrowstyle="<->", lw=0.5))
     ax.text(0.5 * (yl + yr), device.datum_height_mm + 8, f"{w:.1f}", fontsize=6, ha="center")
