@@ -119,3 +119,51 @@ def test_plain_rail_table():
     assert t2.patch_names == ("crown_side", "gauge_corner")
     with pytest.raises(CrossgaugeError):
         plain_rail_table("99E9", "S1002")
+
+
+# --------------------------------------------------------------------------- vectorised build
+def test_fast_heights_equal_sections(ref):
+    """The vectorised surface sampler (surface_fast) gives the heights of the sections
+    themselves (crossing.section(x).height(y)) on the ref design."""
+    from crossgauge.contact.surface_fast import ParametricHeights
+
+    y = np.arange(-60.0, 130.0, 0.25)
+    xs = np.linspace(ref.x_extent[0], ref.x_extent[1], 97)
+    slow = np.array([ref.section(float(x), max_step=0.5).height(y) for x in xs])
+    slow = np.where(np.isfinite(slow), slow, -1000.0)
+    assert np.abs(ParametricHeights(ref).heights(xs, y) - slow).max() < 1e-9
+
+
+def test_fast_heights_equal_slices(testbank):
+    from crossgauge.contact.surface_fast import sliced_heights
+
+    uk = load_crossing(testbank / "profiles" / "uk_crossing.slcs")
+    xs = np.linspace(-3000.0, 3000.0, 61)
+    y = np.arange(-120.0, 100.0, 0.25)
+    slow = np.array([uk.section(float(x)).height(y) for x in xs])
+    slow = np.where(np.isfinite(slow), slow, -1000.0)
+    assert np.abs(sliced_heights(uk, xs, y) - slow).max() < 1e-9
+
+
+@pytest.mark.parametrize("wheel", ["S1002", "HIT-standin"])
+def test_vectorised_build_equals_per_cell_search(ref, wheel):
+    """build_contact_table (all cells at once, with the ξ pruning) agrees with the
+    per-cell search (every ξ, one ContactPoint at a time) on every field and cell,
+    over the wing-rail bend, the throat, the transfer and the full nose."""
+    xg = np.array([-1200.0, -700.0, -250.0, -40.0, 0.0, 95.0, 240.0, 385.0, 520.0, 900.0, 1300.0])
+    yg = np.array([-11.5, -4.0, -0.5, 0.0, 2.5, 7.0, 11.0])
+    tab = build_contact_table(ref, wheel, xg, yg)
+    surf = rail_surface(ref)
+    cs = ContactSearch(surf, wheel, y_w_range=(yg[0], yg[-1]), x_range=(xg[0], xg[-1]))
+    n_cmp = 0
+    for i, x in enumerate(xg):
+        for j, pts in enumerate(cs.search_row(float(x), yg)):
+            slots, _ = surf.assign_slots(pts, 2)
+            got = {s for s in range(2) if tab.present[i, j, s]}
+            assert got == {s for s, _ in slots}, (x, yg[j])
+            for s, p in slots:
+                for n in FIELDS:
+                    assert getattr(tab, n)[i, j, s] == pytest.approx(getattr(p, n), abs=1e-9), (n, x, yg[j])
+                assert tab.valid[i, j, s] == p.valid
+                n_cmp += 1
+    assert n_cmp > 100

@@ -220,6 +220,23 @@ class Wheel:
                 float(np.interp(s0, self.s, d2)))
 
 
+    def derivatives_many(self, s0, half):
+        """`derivatives` for arrays s0 (mm) and half (mm, scalar or per point)."""
+        s0 = np.asarray(s0, dtype=float)
+        half = np.broadcast_to(np.asarray(half, dtype=float), s0.shape)
+        nh = np.maximum(np.round(half / self.step).astype(int), 2)
+        f = np.interp(s0, self.s, self.f)
+        d1 = np.empty_like(s0)
+        d2 = np.empty_like(s0)
+        for n_half in np.unique(nh):
+            sel = nh == n_half
+            self.derivatives(float(s0[sel][0]), int(n_half) * self.step)  # fills the cache
+            a1, a2 = self._sg[int(n_half)]
+            d1[sel] = np.interp(s0[sel], self.s, a1)
+            d2[sel] = np.interp(s0[sel], self.s, a2)
+        return f, d1, d2
+
+
 def as_wheel(wheel, r0: float = 460.0) -> Wheel:
     """A Wheel from a Wheel, a wheel Profile, a wheel name or a wheel profile file."""
     if isinstance(wheel, Wheel):
@@ -231,6 +248,23 @@ def as_wheel(wheel, r0: float = 460.0) -> Wheel:
 
         return Wheel(wheel_profile(wheel), r0)
     return Wheel(wheel, r0)
+
+
+def _best_per_group(cell, group, z, keep):
+    """Per (cell, group) the kept patch with the largest z (the first one on ties, as
+    max() over a list): slot = group there, −1 elsewhere; also the number of kept
+    patches that lost (sum over groups of len − 1)."""
+    n = len(cell)
+    slot = np.full(n, -1, dtype=int)
+    idx = np.nonzero(keep)[0]
+    if len(idx) == 0:
+        return slot, 0
+    order = idx[np.lexsort((idx, -z[idx], group[idx], cell[idx]))]
+    c, g = cell[order], group[order]
+    first = np.r_[True, (c[1:] != c[:-1]) | (g[1:] != g[:-1])]
+    win = order[first]
+    slot[win] = group[win]
+    return slot, int(len(idx) - len(win))
 
 
 # --------------------------------------------------------------------------- surfaces
@@ -248,7 +282,18 @@ class CrossingSurface:
         self.x_tip = float(getattr(crossing, "x_tip", 0.0))
 
     def heights(self, xs, y) -> np.ndarray:
-        """(len(xs), len(y)) rail z (mm) from crossing.section(x).height(y); no rail → −1000."""
+        """(len(xs), len(y)) rail z (mm) from crossing.section(x).height(y); no rail → −1000.
+
+        Parametric crossings and slice sets take the vectorised equivalents in
+        surface_fast.py (the same polylines, ~10× faster); others build every section.
+        """
+        from . import surface_fast
+
+        kind = getattr(self.crossing, "kind", "")
+        if kind == "parametric":
+            return surface_fast.ParametricHeights(self.crossing, max_step=0.5).heights(xs, y)
+        if kind == "slices":
+            return surface_fast.sliced_heights(self.crossing, xs, y)
         y = np.asarray(y, dtype=float)
         out = np.empty((len(xs), len(y)))
         for i, x in enumerate(xs):
@@ -307,6 +352,49 @@ class CrossingSurface:
                 out.append((slot, max(cand, key=lambda p: p.z_touch)))
                 dropped += len(cand) - 1
         return out, dropped
+
+
+    def assign_slots_arrays(self, pts: dict, max_patches: int):
+        """`assign_slots` for the flat patch arrays of `ContactSearch.search_cells`.
+
+        Returns (slot per patch, −1 where dropped; n_dropped counted as assign_slots).
+        """
+        ix, iy = pts["ix"], pts["iy"]
+        n = len(ix)
+        cell = ix.astype(np.int64) * (int(iy.max()) + 1 if n else 1) + iy
+        y, x = pts["y_rail"], pts["x_rail"]
+        WING, NOSE, OTHER = 0, 1, 2
+        if self.parametric:
+            c = self.crossing
+            nose = (x >= self.x_tip) & (y >= -1.0) & (y <= np.asarray(c.nose_width(x), dtype=float) + 1.0)
+            g_plus = np.asarray(c.wing_gauge_y(x)[1], dtype=float) * np.ones(n)
+            part = np.where(nose, NOSE, np.where(y >= g_plus - 1.0, WING, OTHER))
+        else:
+            part = np.full(n, OTHER)
+            if n:
+                # by lateral order within each cell (stable, as sorted() in _sliced_parts)
+                order = np.lexsort((np.arange(n), -y, cell))
+                cs = cell[order]
+                start = np.r_[True, cs[1:] != cs[:-1]]
+                first = np.nonzero(start)[0]
+                rank = np.arange(n) - np.repeat(first, np.diff(np.r_[first, n]))
+                count = np.repeat(np.diff(np.r_[first, n]), np.diff(np.r_[first, n]))
+                pr = np.full(n, OTHER)
+                pr[(count >= 2) & (rank == 0)] = WING
+                pr[(count >= 2) & (rank == 1)] = NOSE
+                part[order] = pr
+                for q in order[count == 1]:
+                    yy = y[q] + np.arange(1.0, 80.0, 0.5)
+                    z = self.crossing.section(float(x[q])).height(yy)
+                    deep = np.isfinite(z) & (z < pts["z_rail"][q] - 20.0)
+                    part[q] = NOSE if deep.any() else WING
+        keep = part != OTHER
+        dropped = int(n - keep.sum())
+        group = part if max_patches == 2 else np.zeros(n, dtype=int)
+        slot, extra = _best_per_group(cell, group, pts["z_touch"], keep)
+        if max_patches == 2:
+            dropped += extra
+        return slot, dropped
 
 
 class PlainRailSurface:
@@ -395,6 +483,20 @@ class PlainRailSurface:
                 out.append((slot, max(cand, key=lambda p: p.z_touch)))
                 dropped += len(cand) - 1
         return out, dropped
+
+
+    def assign_slots_arrays(self, pts: dict, max_patches: int):
+        """`assign_slots` for flat patch arrays (see CrossingSurface.assign_slots_arrays)."""
+        ix, iy = pts["ix"], pts["iy"]
+        n = len(ix)
+        cell = ix.astype(np.int64) * (int(iy.max()) + 1 if n else 1) + iy
+        keep = np.ones(n, dtype=bool)
+        if max_patches == 1:
+            group = np.zeros(n, dtype=int)
+        else:
+            group = np.where(pts["y_rail"] <= self.y_corner, 1, 0)  # crown_side 0, gauge_corner 1
+        slot, extra = _best_per_group(cell, group, pts["z_touch"], keep)
+        return slot, int(extra)
 
 
 def rail_surface(rail, inclination: float = 0.0):
@@ -637,6 +739,255 @@ class ContactSearch:
             curv_A=float(max(A_raw, CURV_MIN)), curv_B=float(max(B_raw, CURV_MIN)),
             A_raw=float(A_raw), B_raw=float(B_raw), flags=int(flags), y_wheelset=float(y_w))
 
+
+    # ------------------------------------------------------------------ vectorised
+    def search_cells(self, xs, y_ws) -> dict:
+        """All potential patches for every axle x in `xs` and wheelset y_w in `y_ws`.
+
+        The same search as `search` (module docstring), done for whole rows of cells at
+        once with numpy. Returns a dict of flat arrays over the patches found, each
+        patch with its cell: "ix", "iy" (indices into xs, y_ws) and the `ContactPoint`
+        fields. Patches of one cell are in increasing lateral order, as `search` gives
+        them.
+
+        Speed: for a column y_j the maximum over ξ of z_rail(x_a + ξ, y_j) +
+        sqrt(R² − ξ²) can only be off ξ = 0 where the rail ahead or behind rises above
+        its height at the axle by at least R_max − sqrt(R_max² − ξ²) (R_max the largest
+        wheel radius; the drop of the wheel circle is smallest for the largest radius).
+        That test does not depend on y_w, so per axle x the few columns and the ξ range
+        that need the full search are found once; every other column takes ξ = 0. The
+        maxima are the same as the full search's (the excluded ξ are strictly lower).
+        """
+        w = self.wheel
+        xs = np.atleast_1d(np.asarray(xs, dtype=float))
+        y_ws = np.atleast_1d(np.asarray(y_ws, dtype=float))
+        for x_a in xs:
+            self._check_x(float(x_a))
+        nk, ny, m = len(self.xi), len(self.y), len(y_ws)
+        k0 = int(np.argmin(np.abs(self.xi)))
+        # wheel radius over every frame column for every y_w (NaN: off the wheel)
+        S_all = self.y[None, :] - self.y_taping - y_ws[:, None]  # (m, ny)
+        R_all = self.r0 + w.F(S_all)
+        on = np.isfinite(R_all)
+        R2 = np.where(on, R_all * R_all, 0.0)
+        xi2 = self.xi**2
+        # drop of the wheel circle at ξ for the smallest and largest radius a column meets
+        any_on = on.any(axis=0)
+        R_lo = np.where(any_on, np.nanmin(np.where(on, R_all, np.inf), axis=0), self.r0)
+        R_hi = np.where(any_on, np.nanmax(np.where(on, R_all, -np.inf), axis=0), self.r0)
+        drop_lo = R_lo[None, :] - np.sqrt(R_lo[None, :] ** 2 - xi2[:, None])  # (nk, ny), largest drop
+        drop_hi = R_hi[None, :] - np.sqrt(R_hi[None, :] ** 2 - xi2[:, None])  # smallest drop
+        parts = []
+        for ix, x_a in enumerate(xs):
+            rows = self._rows(x_a + self.xi)  # (nk, ny)
+            r_c = rows[k0]
+            with np.errstate(invalid="ignore"):
+                u = r_c[None, :] + np.sqrt(R2 - xi2[k0]) - self.r0  # ξ = 0
+            kst = np.full((m, ny), k0, dtype=np.int64)
+            if nk > 1:
+                # T(ξ) − T(0) = D − drop_R(ξ), D the rail's rise over its height at the
+                # axle; bounded by [D − drop_lo, D − drop_hi] for every y_w. A ξ whose
+                # upper bound is below the best lower bound of the column cannot win.
+                D = rows - r_c[None, :]
+                best_lo = np.max(D - drop_lo, axis=0)  # >= 0 (ξ = 0)
+                cand = (D - drop_hi) >= (best_lo[None, :] - 1e-9)
+                cand &= any_on[None, :]
+                cand[k0] &= best_lo <= 1e-9  # ξ = 0 can win only if nothing is surely better
+                multi = cand.sum(axis=0)
+                moved = (multi >= 1) & ~((multi == 1) & cand[k0])
+                cols = np.nonzero(moved)[0]
+                if len(cols):
+                    jp, kp = np.nonzero(cand[:, cols].T)  # sorted by column, then ξ
+                    jp = cols[jp]
+                    starts = np.r_[0, np.nonzero(np.diff(jp))[0] + 1]
+                    counts = np.diff(np.r_[starts, len(jp)])
+                    with np.errstate(invalid="ignore"):
+                        Tp = rows[kp, jp][None, :] + np.sqrt(R2[:, jp] - xi2[kp][None, :])  # (m, npairs)
+                    Tp = np.where(np.isnan(Tp), -np.inf, Tp)
+                    tmax = np.maximum.reduceat(Tp, starts, axis=1)
+                    pos = np.where(Tp == np.repeat(tmax, counts, axis=1), np.arange(len(jp))[None, :], len(jp))
+                    first = np.minimum.reduceat(pos, starts, axis=1)  # first (smallest ξ) of the maxima
+                    jc = jp[starts]
+                    u[:, jc] = tmax - self.r0
+                    kst[:, jc] = kp[np.minimum(first, len(jp) - 1)]
+            u = np.where(on, u, -np.inf)
+            parts.append(self._cells_row(ix, u, kst, on))
+        out = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+        return self._patches(xs, y_ws, out)
+
+    def _cells_row(self, ix, u, kst, on) -> dict:
+        """Separate local maxima of u (m, ny) per cell of one x row, as `_maxima` finds
+        them: depth filter and the neighbour test vectorised, the merge loop (order-
+        dependent, rare) in Python only for the cells that need it."""
+        m, ny = u.shape
+        up = np.full((m, ny + 2), -np.inf)
+        up[:, 1:-1] = u
+        mask = (up[:, 1:-1] > up[:, :-2]) & (up[:, 1:-1] >= up[:, 2:]) & (u > _NO_RAIL / 2)
+        mask &= (on.sum(axis=1) >= 3)[:, None]
+        iy, j = np.nonzero(mask)
+        uj = u[iy, j]
+        if len(iy):
+            starts = np.r_[0, np.nonzero(np.diff(iy))[0] + 1]
+            counts = np.diff(np.r_[starts, len(iy)])
+            top = np.repeat(np.maximum.reduceat(uj, starts), counts)
+            keep = uj >= top - DEPTH_MAX_MM
+            iy, j, uj = iy[keep], j[keep], uj[keep]
+        if len(iy) > 1:
+            # adjacent maxima of one cell that a merge would touch
+            same = iy[1:] == iy[:-1]
+            a, b = j[:-1], j[1:]
+            flat = np.append(u.ravel(), np.inf)
+            ia = iy[:-1] * ny + a
+            idx = np.empty(2 * len(a), dtype=np.int64)
+            idx[0::2], idx[1::2] = ia, ia + (b - a) + 1
+            dip = np.minimum.reduceat(flat, idx)[0::2] if len(idx) else np.zeros(0)
+            bad = same & (((b - a) < self.merge_mm / self.ds)
+                          | (np.minimum(uj[:-1], uj[1:]) - dip < PROMINENCE_MM))
+            if bad.any():
+                drop_rows = np.unique(iy[:-1][bad])
+                keep = ~np.isin(iy, drop_rows)
+                new_iy, new_j = [iy[keep]], [j[keep]]
+                for r in drop_rows:
+                    jj = self._maxima_merge(u[r], [int(q) for q in j[iy == r]])
+                    new_iy.append(np.full(len(jj), r, dtype=iy.dtype))
+                    new_j.append(np.asarray(jj, dtype=j.dtype))
+                iy, j = np.concatenate(new_iy), np.concatenate(new_j)
+                o = np.lexsort((j, iy))
+                iy, j = iy[o], j[o]
+        # the cell's own lateral range (the wheel's profile): neighbours for the parabola
+        onn = on[iy]
+        jlo = np.argmax(onn, axis=1)
+        jhi = ny - 1 - np.argmax(onn[:, ::-1], axis=1)
+        inner = (j > jlo) & (j < jhi)
+        jm, jpp = np.clip(j - 1, 0, ny - 1), np.clip(j + 1, 0, ny - 1)
+        return {"ix": np.full(len(iy), ix, dtype=np.int64), "iy": iy.astype(np.int64), "j": j,
+                "k": kst[iy, j], "u_0": u[iy, j], "u_m": np.where(inner, u[iy, jm], 0.0),
+                "u_p": np.where(inner, u[iy, jpp], 0.0), "inner_y": inner}
+
+    def _maxima_merge(self, u, idx):
+        """The merge loop of `_maxima` on candidate indices idx (after the depth filter)."""
+        merge_n = self.merge_mm / self.ds
+        changed = True
+        while changed and len(idx) > 1:
+            changed = False
+            for k in range(len(idx) - 1):
+                a, b = idx[k], idx[k + 1]
+                dip = u[a:b + 1].min()
+                if (b - a) < merge_n or min(u[a], u[b]) - dip < PROMINENCE_MM:
+                    idx.pop(k + 1 if u[a] >= u[b] else k)
+                    changed = True
+                    break
+        return idx
+
+    def _rail_at(self, x, yq):
+        """Rail z at axle-relative... at frame x (n,) and lateral yq (n, q): the sampled
+        field, linear in x (as `_rows`) then linear in y (as np.interp on a row)."""
+        x = np.asarray(x, dtype=float)
+        if self.surface.uniform_x:
+            i = np.zeros(len(x), dtype=int)
+            t = np.zeros(len(x))
+            H = np.vstack([self.H, self.H])
+        else:
+            f = (x - self.xf[0]) / self.dxi
+            i = np.clip(np.floor(f).astype(int), 0, len(self.xf) - 2)
+            t = np.clip(f - i, 0.0, 1.0)
+            H = self.H
+        yq = np.asarray(yq, dtype=float)
+        yc = np.clip(yq, self.y[0], self.y[-1])
+        jy = np.clip(np.searchsorted(self.y, yc, side="right") - 1, 0, len(self.y) - 2)
+        ii = np.broadcast_to(i[:, None], jy.shape)
+        tt = t[:, None]
+        f0 = (1 - tt) * H[ii, jy] + tt * H[ii + 1, jy]
+        f1 = (1 - tt) * H[ii, jy + 1] + tt * H[ii + 1, jy + 1]
+        slope = (f1 - f0) / (self.y[jy + 1] - self.y[jy])
+        return slope * (yc - self.y[jy]) + f0
+
+    def _patches(self, xs, y_ws, c) -> dict:
+        """`_patch` for arrays of maxima c (from `_cells_row`)."""
+        ds, w = self.ds, self.wheel
+        nk = len(self.xi)
+        n = len(c["j"])
+        x_a = xs[c["ix"]] if n else np.zeros(0)
+        y_w = y_ws[c["iy"]] if n else np.zeros(0)
+        j, k = np.asarray(c["j"], dtype=int), np.asarray(c["k"], dtype=int)
+        um, u0, upp = c["u_m"], c["u_0"], c["u_p"]
+        # parabola in y (smooth maxima only, see _patch)
+        den = um - 2 * u0 + upp
+        ok = c["inner_y"] & (den < 0) & (den > -ds * ds / 2.0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            dy = np.where(ok, np.clip(0.5 * (um - upp) / den, -0.5, 0.5), 0.0)
+        du_y = np.where(ok, -0.25 * (um - upp) * dy, 0.0)
+        # parabola in ξ: T at k−1, k, k+1 in that column
+        S_j = self.y[j] - self.y_taping - y_w
+        R_j = self.r0 + w.F(S_j)
+        inner_k = (k > 0) & (k < nk - 1)
+        km, kp = np.clip(k - 1, 0, nk - 1), np.clip(k + 1, 0, nk - 1)
+
+        def T_at(kk):
+            z = self._rail_at(x_a + self.xi[kk], self.y[j][:, None])[:, 0]
+            return z + np.sqrt(R_j * R_j - self.xi[kk] ** 2)
+
+        if nk > 1 and n:
+            tm, t0, tp = T_at(km), T_at(k), T_at(kp)
+        else:
+            tm = t0 = tp = np.zeros(n)
+        den = tm - 2 * t0 + tp
+        okx = inner_k & (den < 0) & (den > -10.0 * self.dxi**2 / self.r0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            dk = np.where(okx, np.clip(0.5 * (tm - tp) / den, -0.5, 0.5), 0.0)
+        du_x = np.where(okx, -0.25 * (tm - tp) * dk, 0.0)
+        z_touch = u0 + du_y + du_x
+        xi_c = self.xi[k] + dk * self.dxi if nk > 1 else np.zeros(n)
+        y_c = self.y[j] + dy * ds
+        x_c = x_a + xi_c
+        z_c = self._rail_at(x_c, y_c[:, None])[:, 0] if n else np.zeros(0)
+        keep = np.ones(n, dtype=bool)
+        if self.surface.floor_z is not None:
+            keep = ~(z_c < self.surface.floor_z + 1.0)
+        s_c = np.clip(y_c - self.y_taping - y_w, w.s_min, w.s_max)
+        F1 = w.derivatives_many(s_c, SLOPE_HALF_MM)[1]
+        gamma = np.arctan(-F1)
+        cg = np.cos(gamma)
+        F2 = w.derivatives_many(s_c, np.maximum(self.smooth_mm * cg, SLOPE_HALF_MM))[2]
+        R_c = self.r0 + w.F(s_c)
+        k_wx = cg / R_c
+        k_wy = -F2 / (1.0 + F1 * F1) ** 1.5
+        halves = np.maximum(np.array([0.5, 1.0, 2.0])[None, :] * self.smooth_mm * cg[:, None], 2.0 * ds)
+        yq = y_c[:, None, None] + halves[:, :, None] * _FIT_T[None, None, :]  # (n, 3, 17)
+        zz = self._rail_at(x_c, yq.reshape(n, -1)).reshape(n, 3, -1) if n else np.zeros((0, 3, len(_FIT_T)))
+        z1s = (zz @ _FIT_W1) / halves
+        z2s = (zz @ _FIT_W2) / halves**2
+        k_ry_w = -z2s / (1.0 + z1s * z1s) ** 1.5
+        k_ry, z1_mid = k_ry_w[:, 1], z1s[:, 1]
+        if self.surface.uniform_x or not n:
+            k_rx = np.zeros(n)
+        else:
+            xx = x_c[:, None] + self.smooth_x_mm * _FIT_T[None, :]
+            jy = np.clip(np.searchsorted(self.y, y_c) - 1, 0, len(self.y) - 2)
+            ty = ((y_c - self.y[jy]) / ds)[:, None]
+            f = (xx - self.xf[0]) / self.dxi
+            ii = np.clip(np.floor(f).astype(int), 0, len(self.xf) - 2)
+            tx = np.clip(f - ii, 0.0, 1.0)
+            J = jy[:, None]
+            c0 = (1 - ty) * self.H[ii, J] + ty * self.H[ii, J + 1]
+            c1 = (1 - ty) * self.H[ii + 1, J] + ty * self.H[ii + 1, J + 1]
+            zx = (1 - tx) * c0 + tx * c1
+            k_rx = -(zx @ _FIT_W2) / self.smooth_x_mm**2 * cg
+        A_raw = 0.5 * (k_wx + k_rx)
+        B_raw = 0.5 * (k_wy + k_ry)
+        flags = np.zeros(n, dtype=int)
+        flags |= np.where((A_raw <= 0) | (B_raw <= 0), CONFORMAL, 0)
+        Bs = 0.5 * (k_wy[:, None] + k_ry_w)
+        flags |= np.where((Bs.max(axis=1) - Bs.min(axis=1)) > 0.5 * np.maximum(np.abs(B_raw), CURV_MIN),
+                          VARYING, 0)
+        flags |= np.where(np.abs(np.arctan(z1_mid) - gamma) > EDGE_SLOPE_RAD, EDGE, 0)
+        flags |= np.where((s_c <= w.s_min + ds) | (s_c >= w.s_max - ds), EDGE, 0)
+        out = {"ix": c["ix"], "iy": c["iy"], "z_touch": z_touch, "x_contact": xi_c, "x_rail": x_c,
+               "y_rail": y_c, "z_rail": z_c, "s_wheel": s_c, "gamma": gamma, "rolling_radius": R_c,
+               "k_wheel_x": k_wx, "k_wheel_y": k_wy, "k_rail_x": k_rx, "k_rail_y": k_ry,
+               "curv_A": np.maximum(A_raw, CURV_MIN), "curv_B": np.maximum(B_raw, CURV_MIN),
+               "A_raw": A_raw, "B_raw": B_raw, "flags": flags, "y_wheelset": y_w}
+        return {key: np.asarray(v)[keep] for key, v in out.items()}
 
 def contact_search(rail, wheel, x_mm: float, y_mm: float, r0: float = 460.0,
                    inclination: float = 0.0, **kw) -> list[ContactPoint]:

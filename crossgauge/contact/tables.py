@@ -329,17 +329,39 @@ def build_contact_table(crossing, wheel, x_grid_mm, y_grid_mm, r0=460.0, max_pat
     surf = rail_surface(crossing)
     cs = ContactSearch(surf, wheel, r0=r0, y_w_range=(yg[0], yg[-1]),
                        x_range=(xg[0], xg[-1]), **search_kw)
-    cells = []
+    nx, ny, P = len(xg), len(yg), int(max_patches)
     n_dropped = 0
-    for i, xa in enumerate(xg):
-        row = []
-        for pts in cs.search_row(float(xa), yg):
-            slots, dropped = surf.assign_slots(pts, max_patches)
+    if hasattr(surf, "assign_slots_arrays"):
+        # whole rows of cells at once (ContactSearch.search_cells); chunks of x rows keep
+        # the patch arrays small and let `progress` report
+        arrs = {n: np.zeros((nx, ny, P)) for n in FIELDS}
+        valid = np.zeros((nx, ny, P), dtype=bool)
+        present = np.zeros((nx, ny, P), dtype=bool)
+        chunk = max(1, min(nx, 32))
+        for i0 in range(0, nx, chunk):
+            i1 = min(nx, i0 + chunk)
+            pts = cs.search_cells(xg[i0:i1], yg)
+            slot, dropped = surf.assign_slots_arrays(pts, P)
             n_dropped += dropped
-            row.append(slots)
-        cells.append(row)
-        if progress is not None:
-            progress(i + 1, len(xg))
+            sel = slot >= 0
+            I, J, K = pts["ix"][sel] + i0, pts["iy"][sel], slot[sel]
+            present[I, J, K] = True
+            valid[I, J, K] = pts["flags"][sel] == 0
+            for n in FIELDS:
+                arrs[n][I, J, K] = pts[n][sel]
+            if progress is not None:
+                progress(i1, nx)
+    else:
+        cells = []
+        for i, xa in enumerate(xg):
+            row = []
+            for pts in cs.search_row(float(xa), yg):
+                slots, dropped = surf.assign_slots(pts, max_patches)
+                n_dropped += dropped
+                row.append(slots)
+            cells.append(row)
+            if progress is not None:
+                progress(i + 1, len(xg))
     wname = cs.wheel.name
     meta = {
         "crossing": getattr(surf, "name", ""),
@@ -353,7 +375,14 @@ def build_contact_table(crossing, wheel, x_grid_mm, y_grid_mm, r0=460.0, max_pat
         "key": table_cache_key(surf.hash, wname, xg, yg, r0, max_patches,
                                json.dumps(cs.params(), sort_keys=True)),
     }
-    table = _assemble(xg, yg, cells, max_patches, meta)
+    if hasattr(surf, "assign_slots_arrays"):
+        for n in FIELDS:
+            if n != "z_touch":
+                _fill_absent(arrs[n], present)
+        arrs["z_touch"][~present] = Z_ABSENT
+        table = ContactTable(x_grid=xg, y_grid=yg, valid=valid, present=present, meta=meta, **arrs)
+    else:
+        table = _assemble(xg, yg, cells, max_patches, meta)
     table.meta["build_s"] = round(time.perf_counter() - t0, 3)
     return table
 
