@@ -19,14 +19,16 @@ def run(*args, cwd=None):
 def test_version_and_help_with_examples():
     r = run("--version")
     assert r.returncode == 0 and r.stdout.startswith("crossgauge ")
-    for cmd in ("model", "make-templates"):
+    for cmd in ("model", "make-templates", "contact", "simulate", "compare", "synth-scan",
+                "optimise", "robustness"):
         r = run(cmd, "--help")
         assert r.returncode == 0 and "Example:" in r.stdout
 
 
 def _one_line_error(r):
     assert r.returncode == 2
-    lines = [l for l in r.stderr.splitlines() if l.strip()]
+    # progress lines ("… step") may come before the error; the error itself is one line
+    lines = [l for l in r.stderr.splitlines() if l.strip() and not l.startswith("…")]
     assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
     return lines[0]
 
@@ -95,3 +97,23 @@ def test_contact_command_reports_every_patch_as_json():
     assert patch["p0_mpa"] == pytest.approx(3 * patch["normal_force_n"] / (2 * 3.141592653589793 * patch["a_mm"] * patch["b_mm"]), rel=1e-6)
     _one_line_error(run("contact", "--rail", "49E1", "--load", "89000"))
     _one_line_error(run("contact", "--rail", "54E1", "--load", "-5"))
+
+
+@pytest.mark.parametrize("args, names", [
+    (["simulate", REF, "--wheel", "S1003"], "S1003"),
+    (["simulate", REF, "--irregularity", "irr_9"], "irr_9"),
+    (["contact", "--rail", "54E1", "--wheel", "nowheel.whl"], "nowheel.whl"),
+    (["synth-scan", REF, "-o", "{tmp}/scan.ply", "--units", "inch"], "inch"),
+    (["synth-scan", REF, "-o", "{tmp}/scan.obj"], "scan.obj"),
+    (["compare", "{tmp}/empty.ply", "--design", REF, "-o", "{tmp}/rep"], "empty.ply"),
+    (["compare", "{tmp}/empty.ply", "--design", REF, "--units", "ft"], "ft"),
+    (["optimise", "{tmp}/problem.toml"], "problem.toml"),
+])
+def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, args, names):
+    (tmp_path / "empty.ply").write_bytes(b"")
+    (tmp_path / "problem.toml").write_text("name = 'p'\nwheels = 3\n")
+    before = sorted(p.name for p in tmp_path.iterdir())
+    r = run(*[a.format(tmp=tmp_path) for a in args], cwd=tmp_path)
+    msg = _one_line_error(r)
+    assert names in msg, msg
+    assert sorted(p.name for p in tmp_path.iterdir()) == before
