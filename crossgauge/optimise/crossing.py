@@ -109,6 +109,18 @@ class TableGrid:
         return {k: getattr(self, k) for k in self.__dataclass_fields__}
 
 
+def geometry_hash(crossing) -> str:
+    """Hash of what shapes the surface: the design without its name, description and
+    notes (a candidate, the shipped optimum and its re-simulation share tables)."""
+    d = getattr(crossing, "design", None)
+    if d is None:
+        return crossing.hash
+    data = d.to_dict()
+    for k in ("name", "description", "notes"):
+        data.pop(k, None)
+    return "geom-" + hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:12]
+
+
 def design_tables(crossing, wheel: str, grid: TableGrid, r0_mm: float, cache_dir=None):
     """(crossing table, plain stock-rail table) of `wheel` on `crossing` over `grid`,
     cached as .npz (same cache and key scheme as crossgauge.dynamics.crossing_tables)."""
@@ -118,7 +130,7 @@ def design_tables(crossing, wheel: str, grid: TableGrid, r0_mm: float, cache_dir
 
     cache = Path(cache_dir) if cache_dir is not None else CACHE_DIR
     xg, yg = grid.x_grid(crossing.x_extent), grid.y_grid()
-    key_c = table_cache_key(crossing.hash, wheel, xg, yg, r0_mm, 2)
+    key_c = table_cache_key(geometry_hash(crossing), wheel, xg, yg, r0_mm, 2)
     key_p = table_cache_key("plain-54E1-1:40", wheel, np.array([0.0]), yg, r0_mm, 1)
     out = []
     for key, build in ((key_c, lambda: build_contact_table(crossing, wheel, xg, yg, r0=r0_mm)),
@@ -674,6 +686,8 @@ def plot_s_w(ref_res, opt_res, path, title) -> str:
 
 # --------------------------------------------------------------------------- entry
 def _round(o, nd=6):
+    if isinstance(o, np.generic):
+        o = o.item()
     if isinstance(o, float):
         return round(o, nd)
     if isinstance(o, dict):
@@ -705,6 +719,10 @@ def optimise_problem(problem_path, output_json=None, workers=None, scheduler=Non
     out = Path(output_json) if output_json is not None else Path(prob.output)
     hist = out.with_name(out.stem + ".history.jsonl")
     plots = out.parent / "plots"
+    if hist.exists() and not resume:  # before the reference simulations
+        raise CrossgaugeError(f"history file {hist} already exists; pass resume=True (--resume) to continue "
+                              "it or remove it")
+    out.parent.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     ref_design = load_design(prob.reference_design)
     say(f"{prob.name}: evaluating the reference design {ref_design.name}")

@@ -1,0 +1,276 @@
+"""Crossing optimisation problems (opt1, opt2) and the robustness check.
+
+On the SHIPPED designs (optimisation/opt1.json, opt2.json), re-simulated here from the
+design files (nothing is read back from the optimiser's own summaries):
+* both lower the objective F0 = sum_i w_i S_bar_i / S_bar_i(ref) below ref's (= 1);
+* each wheel's maximum-pressure location (crossgauge.damage) lies in the design's band;
+* no nose contact in area A, no wing-rail contact in area C, no danger-zone contact
+  (the damage module's own flags, not the optimiser's constraint functions);
+* opt2 lies nowhere above opt1: exact section heights (ParametricCrossing.exact_height,
+  the B-spline root-found per y) on a grid offset from the optimiser's own;
+* robustness (a subset; the full table is in bench/bench_optimisers.py --robustness and
+  optimisation/robustness/): lower maximum pressure than ref under irr_1, zone in band.
+Plus problem-file validation and resuming a history without repeating an evaluation.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import shutil
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from crossgauge.errors import CrossgaugeError
+
+REPO = Path(__file__).resolve().parents[1]
+OPT = REPO / "optimisation"
+BANDS = {"opt1": (250.0, 450.0), "opt2": (450.0, 650.0)}
+
+
+# --------------------------------------------------------------------------- shipped designs
+@pytest.fixture(scope="module")
+def evaluated():
+    """ref, opt1, opt2 evaluated for both wheels at 140 km/h on opt1's problem grid
+    (the objective normalised by ref), in two processes."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(max_workers=2) as ex:
+        futs = {n: ex.submit(_evaluate, n) for n in ("ref", "opt1", "opt2")}
+        raw = {n: f.result() for n, f in futs.items()}
+    return raw
+
+
+def _evaluate(name):
+    from crossgauge.geometry import load_design
+    from crossgauge.optimise.crossing import load_problem, evaluate_design
+
+    prob = load_problem(OPT / "opt1.toml")
+    d = load_design(OPT / f"{name}.json")
+    out = evaluate_design(prob, d, None)
+    return out
+
+
+def _objective(ev, ref):
+    """F0 from the KS values, recomputed here: weights 0.25 S1002, 0.75 HIT-standin."""
+    w = {"S1002@140": 0.25, "HIT-standin@140": 0.75}
+    return sum(w[t] * ev["cases"][t]["ks_pressure_mpa"] / ref["cases"][t]["ks_pressure_mpa"] for t in w)
+
+
+def test_shipped_designs_are_valid_design_files():
+    from crossgauge.geometry import design_from_dict, load_design
+
+    ref = load_design(OPT / "ref.json")
+    for n in ("opt1", "opt2"):
+        text = (OPT / f"{n}.json").read_text()
+        d = load_design(OPT / f"{n}.json")
+        assert d.name == n
+        assert design_from_dict(json.loads(text)).to_json() == text  # canonical bytes
+        # only the four design variables differ from the reference
+        a, b = d.to_dict(), ref.to_dict()
+        for k in ("crossing_number", "rail_profile", "tip_width", "flangeway_width", "knuckle_length"):
+            assert a[k] == b[k]
+        assert a["nose"]["section_heights"][0:2] == b["nose"]["section_heights"][0:2]
+        assert a["nose"]["section_heights"][3] == b["nose"]["section_heights"][3]
+        assert d.variables != ref.variables
+
+
+@pytest.mark.parametrize("name", ["opt1", "opt2"])
+def test_optimum_lowers_objective(evaluated, name):
+    ref = evaluated["ref"]
+    f = _objective(evaluated[name], ref)
+    assert f < 1.0 - 1e-3, f"{name}: F0 = {f:.4f} is not below ref's 1"
+
+
+@pytest.mark.parametrize("name", ["opt1", "opt2"])
+def test_fatigue_zone_in_band_for_each_wheel(evaluated, name):
+    lo, hi = BANDS[name]
+    for tag, c in evaluated[name]["cases"].items():
+        x = c["max_pressure_x_mm"]
+        assert c["max_pressure_patch"] == "nose", (name, tag)
+        assert lo <= x <= hi, f"{name} {tag}: max pressure at {x:.1f} mm, band {lo}-{hi}"
+
+
+@pytest.mark.parametrize("name", ["ref", "opt1", "opt2"])
+def test_no_forbidden_contact(evaluated, name):
+    for tag, c in evaluated[name]["cases"].items():
+        assert not c["area_a_nose_contact"], (name, tag)
+        assert not c["area_c_wing_contact"], (name, tag)
+        assert not c["danger_zone_contact"], (name, tag)
+        # independent of the flags: the first nose contact lies behind area A (250 mm),
+        # the last wing-rail contact before area C (650 mm)
+        assert c["first_nose_contact_x_mm"] >= 250.0
+        assert c["last_wing_contact_x_mm"] <= 650.0
+
+
+def test_opt2_nowhere_above_opt1_exact_sections():
+    """Exact heights (B-spline root per y, analytic wing-rail arcs) on x offset 3.7 mm
+    from the optimiser's 10 mm grid and y every 0.7 mm across the whole section."""
+    from crossgauge.geometry import ParametricCrossing, load_design
+
+    d1, d2 = load_design(OPT / "opt1.json"), load_design(OPT / "opt2.json")
+    c1, c2 = ParametricCrossing(d1), ParametricCrossing(d2)
+    x0, x1 = d1.x_extent
+    xs = np.arange(-1225.0 + 3.7, x1, 37.0)
+    worst = math.inf
+    for x in xs:
+        g_minus, g_plus = (float(v) for v in c1.wing_gauge_y(x))
+        ys = np.arange(g_minus - 75.0, g_plus + 75.0, 0.7)
+        z1, z2 = c1.exact_height(x, ys), c2.exact_height(x, ys)
+        worst = min(worst, float(np.min(z1 - z2)))
+    assert worst >= -1e-6, f"opt2 stands {-worst:.4f} mm above opt1 somewhere"
+    # and grinding really removes material somewhere (opt2 is not opt1)
+    assert d1.variables != d2.variables
+
+
+# --------------------------------------------------------------------------- robustness
+def test_robustness_subset(tmp_path):
+    """opt1 and opt2 against ref under irr_1 for the HIT stand-in (the heavier-weighted
+    wheel); written files well-formed. The other wheel and irr_2: bench."""
+    from crossgauge.optimise.crossing import load_problem
+    from crossgauge.optimise.robustness import robustness
+
+    grid = load_problem(OPT / "opt1.toml").grid  # vertical dip: the optimisation's tables suffice
+    out = tmp_path / "rob"
+    data = robustness([OPT / "ref.json", OPT / "opt1.json", OPT / "opt2.json"], out,
+                      wheels=("HIT-standin",), irregularities=("irr_1",), grid=grid)
+    rows = {r["design"]: r for r in data["rows"]}
+    for n in ("opt1", "opt2"):
+        assert rows[n]["max_pressure_mpa"] < rows["ref"]["max_pressure_mpa"], rows
+        lo, hi = BANDS[n]
+        assert lo <= rows[n]["max_pressure_x_mm"] <= hi
+        assert rows[n]["in_band"] is True
+    assert sorted(p.name for p in out.iterdir()) == ["max_pressure.png", "max_pressure_location.png",
+                                                      "robustness.csv", "robustness.json"]
+    with open(out / "robustness.csv") as fh:
+        r = list(csv.DictReader(fh))
+    assert list(r[0]) == ["design", "wheel", "irregularity", "max_pressure_mpa", "max_pressure_x_mm", "in_band"]
+    assert len(r) == 3
+    assert json.loads((out / "robustness.json").read_text())["rows"] == data["rows"]
+    with pytest.raises(CrossgaugeError):  # not overwritten without force
+        robustness([OPT / "ref.json"], out, wheels=("HIT-standin",), irregularities=("irr_1",), grid=grid)
+
+
+# --------------------------------------------------------------------------- problem files
+def _write_problem(tmp_path, edit=None, text=None):
+    src = (OPT / "opt1.toml").read_text() if text is None else text
+    src = src.replace('"ref.json"', json.dumps(str(OPT / "ref.json")))
+    src = src.replace('"opt1.json"', '"out.json"').replace('"opt2.json"', '"out2.json"')
+    if edit:
+        for a, b in edit:
+            assert a in src, a
+            src = src.replace(a, b, 1)
+    p = tmp_path / "p.toml"
+    p.write_text(src)
+    return p
+
+
+@pytest.mark.parametrize("edit, words", [
+    ([("x1 = [-6.0, -1.5]", "x1 = [-1.5, -6.0]")], "x1"),
+    ([("x4 = [0.0, 6.0]", 'x4 = "wide"')], "x4"),
+    ([("x2 = [-0.8, 0.5]", "x2 = [0.1, 0.5]")], "x2"),  # start design outside the limits
+    ([('wheels = ["S1002", "HIT-standin"]', 'wheels = ["S1002", "NOPE"]')], "NOPE"),
+    ([("S1002 = 0.25", "S1002 = 2.5")], "S1002"),
+    ([("from_mm = 250.0", "from_mm = 460.0")], "band"),
+    ([("margin_mm = 10.0", "margin_mm = 10.0\nwidth = 3")], "width"),
+    ([("speeds_kmh = [140.0]", "speeds_kmh = [-5]")], "speeds_kmh"),
+    ([("\nmax_evals = 40", "\nmax_evalz = 40")], "max_evalz"),
+    ([("dy_mm = 0.5", "dy_mm = 0.0")], "grid"),
+    ([('start_design = ' + json.dumps(str(OPT / "ref.json")), 'start_design = "missing.json"')], "start_design"),
+    ([("[weights]", "[weights\n")], "TOML"),
+])
+def test_problem_file_errors_are_one_line(tmp_path, edit, words):
+    from crossgauge.optimise.crossing import load_problem
+
+    p = _write_problem(tmp_path)
+    text = p.read_text()
+    for a, b in edit:
+        assert a in text, a
+        text = text.replace(a, b, 1)
+    p.write_text(text)
+    with pytest.raises(CrossgaugeError) as e:
+        load_problem(p)
+    msg = str(e.value)
+    assert "\n" not in msg and words in msg, msg
+
+
+def test_missing_problem_file(tmp_path):
+    from crossgauge.optimise.crossing import load_problem
+
+    with pytest.raises(CrossgaugeError, match="not found"):
+        load_problem(tmp_path / "nope.toml")
+
+
+def test_shipped_problems_load():
+    from crossgauge.optimise.crossing import constraint_names, load_problem
+
+    p1, p2 = load_problem(OPT / "opt1.toml"), load_problem(OPT / "opt2.toml")
+    assert p1.band == (250.0, 450.0) and p2.band == (450.0, 650.0)
+    assert p1.weights == {"S1002": 0.25, "HIT-standin": 0.75}
+    assert p2.grind_parent == str((OPT / "opt1.json").resolve())
+    assert "grind" in constraint_names(p2) and "grind" not in constraint_names(p1)
+
+
+# --------------------------------------------------------------------------- resume
+class _FakeEval:
+    """A cheap stand-in for evaluate_design (monkeypatched): smooth analytic objective and
+    constraints of x; counts calls and can interrupt (KeyboardInterrupt) on call `stop`."""
+
+    def __init__(self, stop=None):
+        self.calls, self.stop = 0, stop
+
+    def __call__(self, problem, design, reference=None, keep_results=False):
+        from crossgauge.optimise.crossing import constraint_names
+
+        self.calls += 1
+        if self.stop is not None and self.calls == self.stop:
+            raise KeyboardInterrupt
+        x = np.array(design.variables)
+        f = 1.0 + 0.05 * (x[0] + 4.0) ** 2 + 0.2 * (x[1] - 0.1) ** 2 + 1e-4 * (x[2] - 35) ** 2 + 0.01 * (x[3] - 2) ** 2
+        m = len(constraint_names(problem))
+        g = [0.5 + 0.01 * j + 0.05 * x[0] for j in range(m)]
+        cases = {f"{w}@{v:g}": {"ks_pressure_mpa": 4000 * f} for w, v in problem.cases}
+        out = {"design": design.name, "x": list(x), "objective": f, "wear_ratio": 1.0, "cases": cases, "g": g,
+               "constraint_names": constraint_names(problem), "feasible": max(g) <= 1}
+        if keep_results:
+            T = 50
+            xm = np.linspace(-500, 1300, T)
+            res = SimpleNamespace(x_mm=xm, normal_force_n=np.full((T, 3), 1e4), x_contact_mm=np.zeros((T, 3)),
+                                  pressure_mpa=np.full((T, 3), 1e3 * f), wear_n=np.ones((T, 3)))
+            out["_results"] = {t: res for t in cases}
+        return out
+
+
+def test_resume_does_not_repeat_evaluations(tmp_path, monkeypatch):
+    import crossgauge.optimise.crossing as oc
+
+    p = _write_problem(tmp_path, edit=[("\nmax_evals = 40", "\nmax_evals = 12")])
+    # uninterrupted run
+    full = _FakeEval()
+    monkeypatch.setattr(oc, "evaluate_design", full)
+    monkeypatch.setattr(oc, "_MEMO", {})  # the per-process memo would hide repeats
+    s_full = oc.optimise_problem(p, tmp_path / "a" / "opt.json", workers=None)
+    n = s_full["nfev"]
+    assert n == 12 and full.calls == n + 2  # + ref + the optimum re-simulated
+    # interrupted after 5 history records (call 1 is the reference)
+    cut = _FakeEval(stop=7)
+    monkeypatch.setattr(oc, "evaluate_design", cut)
+    oc._MEMO.clear()
+    with pytest.raises(KeyboardInterrupt):
+        oc.optimise_problem(p, tmp_path / "b" / "opt.json", workers=None)
+    hist = tmp_path / "b" / "opt.history.jsonl"
+    assert len(hist.read_text().splitlines()) == 5
+    with pytest.raises(CrossgaugeError, match="resume"):
+        oc.optimise_problem(p, tmp_path / "b" / "opt.json", workers=None)
+    again = _FakeEval()
+    monkeypatch.setattr(oc, "evaluate_design", again)
+    oc._MEMO.clear()
+    s2 = oc.optimise_problem(p, tmp_path / "b" / "opt.json", workers=None, resume=True)
+    assert again.calls == (n - 5) + 2  # nothing in the history is evaluated again
+    assert s2["x"] == s_full["x"] and s2["objective"] == s_full["objective"]
+    assert hist.read_bytes() == (tmp_path / "a" / "opt.history.jsonl").read_bytes()
+    assert (tmp_path / "b" / "opt.json").read_bytes() == (tmp_path / "a" / "opt.json").read_bytes()
