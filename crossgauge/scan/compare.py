@@ -191,8 +191,7 @@ def compare(scan_path, crossing, out_dir, templates_manifest=None, options=None,
                 "whole crossing from before the first to past the last template")
         gm = m["grind_max_mm"] or 0.0
         m = {"id": sid, "x_mm": round(x, 3), **m,
-             "grind_passes": plan_passes(gm if gm > opt.grind_min_mm else 0.0,
-                                         opt.depth_per_pass_mm)}
+             "grind_passes": plan_passes(gm, opt.depth_per_pass_mm, opt.grind_min_mm)}
         st_out.append(m)
         profiles.append((sid, x, yb, zd, med, bands))
     zones = unreachable_zones(maps, opt.reach_tol_mm)
@@ -254,12 +253,21 @@ def _compare_profiles(path, crossing, out_dir, stations, opt, force, say) -> dic
         # coarse: match the highest points, then 2-D point-to-curve ICP with trimming
         p[:, 1] += np.max(sec.surface[:, 1]) - np.max(p[:, 1])
         p[:, 0] += np.median(sec.surface[:, 0]) - np.median(p[:, 0])
-        dmax = 20.0
-        for it in range(60):
+        # Trimming shrinks from 20 mm to 0.3 mm, then Tukey biweights on the robust (MAD)
+        # residual scale: worn or built-up zones (tenths of a mm off) get no weight and the
+        # unworn steel decides, as in the 3-D registration.
+        dmax, sigma = 20.0, None
+        for it in range(80):
             z = sec.height(p[:, 0])
             r = p[:, 1] - z
             slope = (sec.height(p[:, 0] + 0.05) - sec.height(p[:, 0] - 0.05)) / 0.1
-            ok = np.isfinite(r) & np.isfinite(slope) & (np.abs(r) < dmax) & (np.abs(slope) < 3)
+            fin = np.isfinite(r) & np.isfinite(slope) & (np.abs(slope) < 3)
+            if sigma is None:
+                w = (fin & (np.abs(r) < dmax)).astype(float)
+            else:
+                c = max(4.685 * sigma, 0.03)
+                w = np.where(fin, (1.0 - np.clip(np.abs(np.nan_to_num(r)) / c, 0, 1) ** 2) ** 2, 0.0)
+            ok = w > 0
             if ok.sum() < 10:
                 raise CoverageError(f"profile {name}: does not match the design section at x = "
                                     f"{x:.0f} mm: check its station in stations.csv")
@@ -268,14 +276,22 @@ def _compare_profiles(path, crossing, out_dir, stations, opt, force, say) -> dic
             yc, zc = p[ok, 0].mean(), p[ok, 1].mean()
             A = np.column_stack([-slope[ok], np.ones(ok.sum()),
                                  (p[ok, 0] - yc) + slope[ok] * (p[ok, 1] - zc)])
-            sol, *_ = np.linalg.lstsq(A, -r[ok], rcond=None)
+            sw = np.sqrt(w[ok])
+            sol, *_ = np.linalg.lstsq(A * sw[:, None], -r[ok] * sw, rcond=None)
             ca, sa = np.cos(sol[2]), np.sin(sol[2])
             q = p - [yc, zc]
             p = np.column_stack([ca * q[:, 0] - sa * q[:, 1], sa * q[:, 0] + ca * q[:, 1]]) + [yc, zc]
             p += [sol[0], sol[1]]
-            dmax = max(dmax * 0.6, 0.3)
-            if np.abs(sol).max() < 1e-7:
-                break
+            if sigma is None:
+                dmax = max(dmax * 0.6, 0.3)
+                if dmax == 0.3 and np.abs(sol).max() < 1e-6:
+                    sigma = 0.05
+            else:
+                rr = r[ok & (np.abs(np.nan_to_num(r)) < max(4.685 * sigma, 0.03))]
+                if len(rr) > 10:
+                    sigma = max(1.4826 * float(np.median(np.abs(rr - np.median(rr)))), 0.005)
+                if np.abs(sol).max() < 1e-7 and it > 30:
+                    break
         r = p[:, 1] - sec.height(p[:, 0])
         inl = np.isfinite(r) & (np.abs(r) < 0.1)
         worst_frac = min(worst_frac, float(inl.mean()))
@@ -287,7 +303,7 @@ def _compare_profiles(path, crossing, out_dir, stations, opt, force, say) -> dic
         m = measure_station(yb, zd, med, bands, opt.bin_mm)
         gm = m["grind_max_mm"] or 0.0
         st_out.append({"id": sid, "x_mm": round(float(x), 3), **m, "grind_passes": plan_passes(
-            gm if gm > opt.grind_min_mm else 0.0, opt.depth_per_pass_mm)})
+            gm, opt.depth_per_pass_mm, opt.grind_min_mm)})
         profiles.append((sid, x, yb, zd, med, bands))
     if worst_frac < opt.min_inlier_fraction:
         from .register import HELP, RegistrationError

@@ -24,6 +24,52 @@ import numpy as np
 
 from ..geometry.solid import mesh_arrays
 
+SMOOTH_SLOPE = 2.0  # |grad z| up to which the height field answers normal distances (bilinear
+# error on the R13 gauge corner at slope 2: 0.004 mm vertical, 0.002 mm normal)
+CLEAR_MM = (1.0, 1.5, 2.0, 3.0, 5.0, 8.0)  # clearance levels (mm) of the height-field nodes
+
+
+def _parametric_grid(crossing, gx: np.ndarray, dy: float):
+    """(gy (ny,), gz (nx, ny), the row of gz at the nose tip without the nose) mm: the exact upper surface of a ParametricCrossing on the
+    grid, vectorised: the wing rails are the rail head's arcs shifted to their gauge lines
+    and raised (`ParametricCrossing.exact_height`), the nose its B-spline section sampled
+    densely in its parameter (the curve is monotone in y: its control points are),
+    the flangeway floor between them; NaN outside each x's lateral range (the feet of the
+    outer flanks at the floor, as `crossing.section(x).y_range`)."""
+    from scipy.interpolate import BSpline
+
+    from ..geometry.parametric import KNOTS
+
+    head, fz = crossing.head, float(crossing.floor_z)
+    g_minus, g_plus = (np.asarray(v, dtype=float) for v in crossing.wing_gauge_y(gx))
+    raise_ = np.asarray(crossing.wing_raise(gx), dtype=float)
+    half = head.half_width_at(-14.0)  # gauge line 14 mm below the top, as the design
+    yc_div, yc_main = g_minus - half, g_plus + half
+    foot = np.array([head.half_width_at(fz - r) for r in raise_])
+    y_lo, y_hi = yc_div - foot, yc_main + foot
+    y0, y1 = float(y_lo.min()), float(y_hi.max())
+    gy = y0 + dy * np.arange(int(np.ceil((y1 - y0) / dy)) + 1)
+    Y = gy[None, :]
+    gz = np.maximum(raise_[:, None] + head.height(Y - yc_div[:, None]),
+                    raise_[:, None] + head.height(Y - yc_main[:, None]))
+    gz = np.maximum(gz, fz)
+    tip = np.flatnonzero(gx >= crossing.x_tip)
+    tip_left = gz[tip[0]].copy() if len(tip) else None  # the tip section without the nose
+    # the nose: dense in t near the side faces, where the curve turns fastest
+    t = 0.5 * (1.0 - np.cos(np.linspace(0.0, np.pi, 4001)))
+    B = BSpline.design_matrix(t, KNOTS, 3).toarray()  # (nt, 6)
+    for i in np.flatnonzero(gx >= crossing.x_tip):
+        P = crossing.nose_control_points(float(gx[i]))
+        cy, cz = B @ P[:, 0], B @ P[:, 1]
+        w = float(crossing.nose_width(gx[i]))
+        m = (gy >= 0.0) & (gy <= w)
+        gz[i, m] = np.maximum(gz[i, m], np.interp(gy[m], cy, cz))
+    out = (Y < y_lo[:, None]) | (Y > y_hi[:, None])
+    gz[out] = np.nan
+    if tip_left is not None:
+        tip_left[out[tip[0]]] = np.nan
+    return gy, gz, tip_left
+
 
 class DesignSurface:
     """The design of a crossing, ready for fast queries.
@@ -38,29 +84,59 @@ class DesignSurface:
     def __init__(self, crossing, dx: float = 1.0, dy: float = 0.2):
         self.crossing = crossing
         x0, x1 = crossing.x_extent
-        nx = int(np.ceil((x1 - x0) / dx))
-        self.gx = np.linspace(x0, x1, nx + 1)
-        secs = [crossing.section(float(x), max_step=0.25) for x in self.gx]
-        y_lo = min(s.y_range[0] for s in secs)
-        y_hi = max(s.y_range[1] for s in secs)
-        ny = int(np.ceil((y_hi - y_lo) / dy))
-        self.gy = y_lo + dy * np.arange(ny + 1)
-        self.dx = (x1 - x0) / nx
         self.dy = dy
-        # Outside a section's lateral range the surface is unknown: NaN.
-        self.gz = np.vstack([s.height(self.gy) for s in secs]).astype(np.float64)
+        self._tip_i, self._tip_left = None, None
+        if hasattr(crossing, "wing_gauge_y") and hasattr(crossing, "nose_control_points"):
+            # The nose starts with a step at its tip: a grid node sits exactly at x_tip,
+            # and the cell before it is interpolated towards the tip section *without*
+            # the nose (`_tip_left`), so no point before the tip reads a smeared nose.
+            xt = float(crossing.x_tip)
+            k = np.arange(np.ceil((x0 - xt) / dx - 1e-9), np.floor((x1 - xt) / dx + 1e-9) + 1)
+            self.gx = xt + dx * k
+            self.dx = float(dx)
+            self.gy, self.gz, self._tip_left = _parametric_grid(crossing, self.gx, dy)
+            self._tip_i = int(np.flatnonzero(np.isclose(self.gx, xt))[0])
+        else:
+            nx = int(np.ceil((x1 - x0) / dx))
+            self.gx = np.linspace(x0, x1, nx + 1)
+            self.dx = (x1 - x0) / nx
+            secs = [crossing.section(float(x), max_step=0.25) for x in self.gx]
+            y_lo = min(s.y_range[0] for s in secs)
+            y_hi = max(s.y_range[1] for s in secs)
+            ny = int(np.ceil((y_hi - y_lo) / dy))
+            self.gy = y_lo + dy * np.arange(ny + 1)
+            # Outside a section's lateral range the surface is unknown: NaN.
+            self.gz = np.vstack([s.height(self.gy) for s in secs]).astype(np.float64)
         self.floor_z = float(crossing.floor_z)
         self.z_top = float(np.nanmax(self.gz))
-        # slope magnitude of the design surface, used to keep vertical measures to the
-        # running surface (steep faces are read by the normal distance only)
+        # slope of the design surface, used to keep vertical measures to the running
+        # surface (steep faces are read by the normal distance only)
         gzx, gzy = np.gradient(np.nan_to_num(self.gz, nan=self.floor_z), self.dx, self.dy)
+        self.gzx, self.gzy = gzx, gzy
         self.slope = np.hypot(gzx, gzy)
+        # Where the height field may answer the normal distance (see `closest`): nodes
+        # whose box of half-width R mm holds only smooth nodes (defined, slope <=
+        # SMOOTH_SLOPE: no face, edge or nose tip nearby), for R in CLEAR_MM; a node's
+        # clearance is the largest such R (0: none). Box sums by an integral image: O(n).
+        bad = ~np.isfinite(self.gz) | (self.slope > SMOOTH_SLOPE)
+        S = np.zeros((bad.shape[0] + 1, bad.shape[1] + 1), dtype=np.int32)
+        S[1:, 1:] = np.cumsum(np.cumsum(bad, axis=0, dtype=np.int32), axis=1)
+        self.clearance = np.zeros(bad.shape, dtype=np.float32)
+        nx_, ny_ = bad.shape
+        for R in CLEAR_MM:
+            ri, rj = int(np.ceil(R / self.dx)), int(np.ceil(R / self.dy))
+            i0 = np.clip(np.arange(nx_) - ri, 0, nx_)
+            i1 = np.clip(np.arange(nx_) + ri + 1, 0, nx_)
+            j0 = np.clip(np.arange(ny_) - rj, 0, ny_)
+            j1 = np.clip(np.arange(ny_) + rj + 1, 0, ny_)
+            box = (S[i1][:, j1] - S[i0][:, j1] - S[i1][:, j0] + S[i0][:, j0])
+            self.clearance[box == 0] = R
         self._scene = None
 
     # --- height field ---
     def _cell(self, x, y):
-        fx = (np.asarray(x, dtype=float) - self.gx[0]) / self.dx
-        fy = (np.asarray(y, dtype=float) - self.gy[0]) / self.dy
+        fx = np.nan_to_num((np.asarray(x, dtype=float) - self.gx[0]) / self.dx, nan=-1.0)
+        fy = np.nan_to_num((np.asarray(y, dtype=float) - self.gy[0]) / self.dy, nan=-1.0)
         inside = (fx >= 0) & (fx <= len(self.gx) - 1) & (fy >= 0) & (fy <= len(self.gy) - 1)
         i = np.clip(np.floor(fx).astype(np.int64), 0, len(self.gx) - 2)
         j = np.clip(np.floor(fy).astype(np.int64), 0, len(self.gy) - 2)
@@ -75,7 +151,8 @@ class DesignSurface:
 
     def height(self, x, y) -> np.ndarray:
         """Design z (mm) at points (x, y) (mm), (n,); NaN outside the design."""
-        return self._bilinear(self.gz, x, y)
+        f, _, _, inside = self._interp_hg(np.ravel(x), np.ravel(y))
+        return np.where(inside, f, np.nan).reshape(np.shape(x))
 
     def slope_at(self, x, y) -> np.ndarray:
         """|grad z_design| (dimensionless) at (x, y), (n,)."""
@@ -109,8 +186,89 @@ class DesignSurface:
             self._tri = (v[faces[:, 0]], v[faces[:, 1]], v[faces[:, 2]])
         return self._scene
 
-    def closest(self, pts: np.ndarray, chunk: int = 2_000_000):
-        """Closest points on the design mesh.
+    def closest(self, pts: np.ndarray, chunk: int = 1_000_000):
+        """Closest points on the design surface: the height field where it can answer
+        exactly (`closest_heightfield`), the mesh (`closest_mesh`) for the rest.
+
+        pts : (n, 3) float64 mm, design frame. Returns (signed distance (n,) mm, closest
+        points (n, 3) mm, unit outward normals (n, 3)), the module's sign convention.
+        """
+        n = len(pts)
+        d = np.empty(n)
+        cp = np.empty((n, 3))
+        nr = np.empty((n, 3))
+        self.last_mesh_fraction = 0.0
+        n_mesh = 0
+        for a in range(0, n, chunk):
+            P = pts[a:a + chunk]
+            dd, cc, nn, ok = self.closest_heightfield(P)
+            rest = np.flatnonzero(~ok)
+            if len(rest):
+                dd[rest], cc[rest], nn[rest] = self.closest_mesh(P[rest])
+                n_mesh += len(rest)
+            d[a:a + chunk], cp[a:a + chunk], nr[a:a + chunk] = dd, cc, nn
+        self.last_mesh_fraction = n_mesh / max(n, 1)
+        return d, cp, nr
+
+    def closest_heightfield(self, pts: np.ndarray, iterations: int = 2):
+        """Normal projection onto the height field z = h(x, y) (bilinear in the exact
+        heights, gradients from central differences), by the fixed point
+        q <- p_xy + d grad h / sqrt(1 + |grad h|^2), d = (p - s(q)) . n(q), which
+        converges like (d x curvature)^k.
+
+        Returns (d (n,), closest points (n, 3), normals (n, 3), ok (n,) bool). ok: the
+        answer is the exact closest point: converged, on a smooth part of the surface,
+        and every surface point nearer than |d| lies in the smooth part (the node's
+        clearance is at least 2 |d| + 0.6 mm: a nearer point lies within 2 |d| of the
+        foot laterally, and the foot within 0.51 mm of its node). Elsewhere (faces, edges,
+        the nose tip, far points) the caller uses the mesh.
+        """
+        x, y, z = pts[:, 0], pts[:, 1], pts[:, 2]
+        qx, qy = x.copy(), y.copy()
+        for _ in range(iterations):
+            f, fx, fy, inside = self._interp_hg(qx, qy)
+            s = 1.0 / np.sqrt(1.0 + fx * fx + fy * fy)
+            d = s * ((z - f) - fx * (x - qx) - fy * (y - qy))
+            qx_new, qy_new = x + d * fx * s, y + d * fy * s
+            step = np.abs(qx_new - qx) + np.abs(qy_new - qy)
+            qx, qy = qx_new, qy_new
+        f, fx, fy, inside = self._interp_hg(qx, qy)
+        s = 1.0 / np.sqrt(1.0 + fx * fx + fy * fy)
+        d = s * ((z - f) - fx * (x - qx) - fy * (y - qy))
+        i = np.clip(np.rint(np.nan_to_num((qx - self.gx[0]) / self.dx)).astype(np.int64),
+                    0, len(self.gx) - 1)
+        j = np.clip(np.rint(np.nan_to_num((qy - self.gy[0]) / self.dy)).astype(np.int64),
+                    0, len(self.gy) - 1)
+        ok = (inside & np.isfinite(d) & (step < 1e-2)
+              & (self.clearance[i, j] >= 2.0 * np.abs(d) + 0.6))
+        cp = np.column_stack([qx, qy, f])
+        nn = np.column_stack([-fx * s, -fy * s, s])
+        return d, cp, nn, ok
+
+    def _interp_hg(self, x, y):
+        """Bilinear h and its exact gradient (dh/dx, dh/dy) at (x, y), and whether inside
+        the grid. Scalar gathers from the flat grid: three times faster than 2-D fancy
+        indexing of a stacked grid."""
+        if not hasattr(self, "_gz_flat"):
+            self._gz_flat = np.ascontiguousarray(self.gz).ravel()
+        i, j, tx, ty, inside = self._cell(x, y)
+        ny = len(self.gy)
+        k = i * ny + j
+        g = self._gz_flat
+        g00, g01, g10, g11 = g.take(k), g.take(k + 1), g.take(k + ny), g.take(k + ny + 1)
+        if self._tip_i is not None:
+            m = np.flatnonzero(i == self._tip_i - 1)
+            if len(m):
+                g10[m], g11[m] = self._tip_left.take(j[m]), self._tip_left.take(j[m] + 1)
+        a0 = g00 + ty * (g01 - g00)  # along y at i and i + 1
+        a1 = g10 + ty * (g11 - g10)
+        f = a0 + tx * (a1 - a0)
+        fx = (a1 - a0) / self.dx
+        fy = ((g01 - g00) + tx * ((g11 - g10) - (g01 - g00))) / self.dy
+        return f, fx, fy, inside
+
+    def closest_mesh(self, pts: np.ndarray, chunk: int = 1_000_000):
+        """Closest points on the design mesh (Open3D BVH, then exact float64 projection).
 
         pts : (n, 3) float64 mm, design frame. Returns (signed distance (n,) mm with the
         module's sign convention, closest points (n, 3) float64 mm, unit normals (n, 3) of

@@ -7,6 +7,12 @@ interpolation along x of their neighbours when those are at most `fill_mm` away,
 NaN (not measured) otherwise. Grinding depth = dz where dz > grind_min_mm, missing depth
 = -dz where dz < -grind_min_mm (below that the scanner's noise decides); volumes are the
 sums of depth times cell area (mm^3).
+
+Largest depths (and the reachability test) are read on `dz_smooth`, the mean of the cell
+values over 3 x 3 cells (6 x 3 mm): a cell holds one or two points of a line scan, and the
+largest of a hundred thousand single-point cells reads the scanner noise (4 sigma, about
+0.08 mm at 0.02 mm noise) as wear or build-up. Wear and weld patches are smooth over
+tens of mm, so the window loses under 0.02 mm at the top of a 1 mm dome 24 mm wide.
 """
 
 from __future__ import annotations
@@ -27,6 +33,7 @@ class Maps:
     grind: np.ndarray
     missing: np.ndarray
     cell_area: float
+    dz_smooth: np.ndarray | None = None  # window mean of dz over 3 x 3 cells (6 x 3 mm)
 
 
 def group_median(keys: np.ndarray, values: np.ndarray, n: int) -> np.ndarray:
@@ -85,7 +92,20 @@ def build_maps(pts: np.ndarray, dz: np.ndarray, surf, *, dx: float = 2.0, dy: fl
     grind = np.where(np.isfinite(med), grind, np.nan)
     missing = np.where(med < -grind_min_mm, -med, 0.0)
     missing = np.where(np.isfinite(med), missing, np.nan)
-    return Maps(xc, yc, med, dzd, grind, missing, dx * dy)
+    return Maps(xc, yc, med, dzd, grind, missing, dx * dy, window_mean(med, 1, 1))
+
+
+def window_mean(a: np.ndarray, hi: int, hj: int) -> np.ndarray:
+    """Mean of the finite values of a (nx, ny) over (2 hi + 1) x (2 hj + 1) cells; NaN
+    where a is NaN."""
+    from scipy.ndimage import uniform_filter
+
+    ok = np.isfinite(a)
+    size = (2 * hi + 1, 2 * hj + 1)
+    s = uniform_filter(np.where(ok, a, 0.0), size=size, mode="constant")
+    c = uniform_filter(ok.astype(float), size=size, mode="constant")
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(ok & (c > 0), s / np.maximum(c, 1e-12), np.nan)
 
 
 def volumes(m: Maps) -> dict:
@@ -93,11 +113,12 @@ def volumes(m: Maps) -> dict:
     out = {"grind_volume_mm3": float(np.nansum(m.grind) * m.cell_area),
            "missing_volume_mm3": float(np.nansum(m.missing) * m.cell_area),
            "covered_area_mm2": float(np.isfinite(m.dz).sum() * m.cell_area)}
-    for key, a in (("grind", m.grind), ("missing", m.missing)):
+    sm = m.dz if m.dz_smooth is None else m.dz_smooth
+    for key, a in (("grind", np.clip(sm, 0, None)), ("missing", np.clip(-sm, 0, None))):
         if np.isfinite(a).any() and np.nanmax(a) > 0:
             k = np.unravel_index(np.nanargmax(a), a.shape)
             out[f"{key}_max_mm"] = float(a[k])
-            out[f"{key}_max_at_mm"] = [float(m.x[k[0]]), float(m.y[k[1]])]
+            out[f"{key}_max_at_mm"] = [round(float(m.x[k[0]]), 2), round(float(m.y[k[1]]), 2)]
         else:
             out[f"{key}_max_mm"] = 0.0
             out[f"{key}_max_at_mm"] = None
@@ -107,18 +128,24 @@ def volumes(m: Maps) -> dict:
 def unreachable_zones(m: Maps, tol_mm: float) -> list[dict]:
     """x ranges (mm) where material is missing by more than tol_mm: grinding cannot reach
     the target there (it needs weld build-up first)."""
-    bad = np.nanmax(np.where(np.isfinite(m.missing), m.missing, 0.0), axis=1) > tol_mm
+    miss = np.clip(-(m.dz if m.dz_smooth is None else m.dz_smooth), 0, None)
+    miss = np.where(np.isfinite(miss), miss, 0.0)
+    bad = miss.max(axis=1) > tol_mm
     zones = []
     d = np.diff(np.concatenate([[0], bad.astype(np.int8), [0]]))
     for a, b in zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1)):
-        sl = m.missing[a:b]
+        sl = miss[a:b]
+        k = np.unravel_index(np.argmax(sl), sl.shape)
         zones.append({"x_from_mm": round(float(m.x[a]), 1), "x_to_mm": round(float(m.x[b - 1]), 1),
-                      "missing_max_mm": round(float(np.nanmax(sl)), 4)})
+                      "missing_max_mm": round(float(sl[k]), 4),
+                      "at_mm": [round(float(m.x[a + k[0]]), 1), round(float(m.y[k[1]]), 1)]})
     return zones
 
 
-def plan_passes(depth_mm: float, per_pass_mm: float) -> int:
-    """Grinding passes to remove depth_mm at per_pass_mm per pass."""
-    if depth_mm <= 0:
+def plan_passes(depth_mm: float, per_pass_mm: float, leave_mm: float = 0.0) -> int:
+    """Grinding passes at per_pass_mm each that bring material standing depth_mm above
+    the design to within leave_mm of it (leave_mm: the scanner's resolution, below which
+    a cell counts as at design; grinding deeper would cut below the design)."""
+    if depth_mm <= leave_mm:
         return 0
-    return int(np.ceil(depth_mm / per_pass_mm - 1e-9))
+    return int(np.ceil((depth_mm - leave_mm) / per_pass_mm - 1e-9))
