@@ -301,6 +301,11 @@ def _compare_profiles(path, crossing, out_dir, stations, opt, force, say) -> dic
         sid, bands = tmpl.get(round(float(x), 1), (name, [tuple(sec.y_range)]))
         yb, zd, med = station_profile(pts, dz, x, crossing, slab_mm=opt.slab_mm, bin_mm=opt.bin_mm)
         m = measure_station(yb, zd, med, bands, opt.bin_mm)
+        if m["band_coverage"] < opt.min_band_coverage:
+            raise CoverageError(
+                f"profile {name} covers {100 * m['band_coverage']:.0f} % of template {sid}'s "
+                f"bands at x = {x:.0f} mm (need {100 * opt.min_band_coverage:.0f} %): measure "
+                "the whole section, wing rail to wing rail, at each station")
         gm = m["grind_max_mm"] or 0.0
         st_out.append({"id": sid, "x_mm": round(float(x), 3), **m, "grind_passes": plan_passes(
             gm, opt.depth_per_pass_mm, opt.grind_min_mm)})

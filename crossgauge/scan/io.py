@@ -87,8 +87,12 @@ def read_scan(path) -> Cloud:
     if p.stat().st_size == 0:
         raise ScanFormatError(f"{p}: the file is empty: export the scan again")
     normals = colours = False
+    declared = _declared_points(p, suf)
+    pcd = _read_pcd(p) if suf == ".pcd" else None
     if suf == ".csv":
         pts = _read_csv_points(p)
+    elif pcd is not None:
+        pts, normals = pcd
     else:
         import open3d as o3d
 
@@ -101,11 +105,121 @@ def read_scan(path) -> Cloud:
     if pts.ndim != 2 or len(pts) == 0:
         raise ScanFormatError(f"{p}: no points could be read (empty or corrupt file): "
                               "export the scan again as PLY, PCD, XYZ, PTS or CSV")
+    if declared is not None and declared != len(pts):
+        raise ScanFormatError(f"{p}: the header declares {declared} points but {len(pts)} "
+                              "could be read (truncated or corrupt file): export the scan again")
     if not np.all(np.isfinite(pts)):
         bad = int((~np.isfinite(pts)).any(axis=1).sum())
         raise ScanFormatError(f"{p}: {bad} points have non-finite coordinates: "
                               "remove them or export without invalid points")
     return Cloud(points=pts, source=str(p), has_normals=normals, has_colours=colours)
+
+
+def _header(path: Path, end: bytes) -> list[str] | None:
+    """Header lines of a PLY or PCD file up to the line starting with `end`, or None."""
+    with open(path, "rb") as f:
+        head = f.read(65536)
+    lines = []
+    for raw in head.split(b"\n"):
+        ln = raw.decode("ascii", errors="replace").strip()
+        lines.append(ln)
+        if ln.startswith(end.decode()):
+            return lines
+    return None
+
+
+def _declared_points(path: Path, suf: str) -> int | None:
+    """Point count a PLY (`element vertex N`) or PCD (`POINTS N`) header declares."""
+    if suf not in (".ply", ".pcd"):
+        return None
+    lines = _header(path, b"end_header" if suf == ".ply" else b"DATA")
+    if lines is None:
+        return None
+    if suf == ".ply":
+        _check_ply_size(path, lines)
+    key = "element vertex " if suf == ".ply" else "POINTS "
+    for ln in lines:
+        if ln.startswith(key):
+            try:
+                return int(ln.split()[-1])
+            except ValueError:
+                return None
+    return None
+
+
+_PLY_SIZES = {"char": 1, "uchar": 1, "int8": 1, "uint8": 1, "short": 2, "ushort": 2,
+              "int16": 2, "uint16": 2, "int": 4, "uint": 4, "int32": 4, "uint32": 4,
+              "float": 4, "float32": 4, "double": 8, "float64": 8}
+
+
+def _check_ply_size(path: Path, lines: list[str]) -> None:
+    """A binary PLY must hold at least its vertex records (Open3D fills a cut-short file
+    with zeros and reads on)."""
+    if not any(ln.startswith("format binary") for ln in lines):
+        return
+    n, rec, in_vertex = None, 0, False
+    for ln in lines:
+        t = ln.split()
+        if t[:1] == ["element"]:
+            in_vertex = len(t) >= 3 and t[1] == "vertex"
+            if in_vertex:
+                n = int(t[2]) if t[2].isdigit() else None
+        elif t[:1] == ["property"] and in_vertex:
+            if len(t) < 3 or t[1] == "list" or t[1] not in _PLY_SIZES:
+                return  # a layout we do not size: leave it to Open3D
+            rec += _PLY_SIZES[t[1]]
+    if n is None:
+        return
+    head = len("\n".join(lines)) + 1
+    if path.stat().st_size < head + n * rec:
+        raise ScanFormatError(f"{path}: the header declares {n} points but the data is "
+                              "shorter (truncated file): export the scan again")
+
+
+_PCD_TYPES = {("F", "4"): "<f4", ("F", "8"): "<f8", ("I", "1"): "i1", ("I", "2"): "<i2",
+              ("I", "4"): "<i4", ("U", "1"): "u1", ("U", "2"): "<u2", ("U", "4"): "<u4"}
+
+
+def _read_pcd(path: Path):
+    """(points (n, 3) float64, has normals) of an ascii or binary PCD, read with numpy
+    (Open3D 0.20 reads double-precision binary PCD as zeros); None for other layouts
+    (binary_compressed), which Open3D reads."""
+    lines = _header(path, b"DATA")
+    if lines is None:
+        return None
+    h = {ln.split()[0].upper(): ln.split()[1:] for ln in lines if ln and not ln.startswith("#")}
+    try:
+        fields, sizes, types = h["FIELDS"], h["SIZE"], h["TYPE"]
+        counts = h.get("COUNT", ["1"] * len(fields))
+        n, mode = int(h["POINTS"][0]), h["DATA"][0].lower()
+        dt = np.dtype([(f if c == "1" else f"{f}_{k}", _PCD_TYPES[(t, sz)])
+                       for f, sz, t, c in zip(fields, sizes, types, counts)
+                       for k in range(int(c))])
+    except (KeyError, IndexError, ValueError):
+        raise ScanFormatError(f"{path}: PCD header is incomplete or has unknown types: "
+                              "export the scan again") from None
+    if not {"x", "y", "z"} <= set(dt.names) or mode not in ("ascii", "binary"):
+        return None
+    raw = path.read_bytes()
+    start = raw.index(b"\n", raw.index(b"DATA")) + 1
+    if mode == "binary":
+        body = raw[start:start + n * dt.itemsize]
+        if len(body) < n * dt.itemsize:
+            raise ScanFormatError(f"{path}: the header declares {n} points but the data is "
+                                  "shorter (truncated file): export the scan again")
+        rec = np.frombuffer(body, dtype=dt, count=n)
+        cols = [rec[c].astype(np.float64) for c in ("x", "y", "z")]
+    else:
+        try:
+            a = np.loadtxt(_io.StringIO(raw[start:].decode("ascii", errors="replace")), ndmin=2)
+        except ValueError:
+            raise ScanFormatError(f"{path}: PCD rows are not numbers: export the scan again") from None
+        idx = {name: i for i, name in enumerate(dt.names)}
+        cols = [a[:, idx[c]] for c in ("x", "y", "z")] if a.shape[1] == len(dt.names) else None
+        if cols is None:
+            raise ScanFormatError(f"{path}: PCD rows have {a.shape[1]} values, the header "
+                                  f"{len(dt.names)}: export the scan again")
+    return np.column_stack(cols), "normal_x" in dt.names
 
 
 class _quiet:
