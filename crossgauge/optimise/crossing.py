@@ -735,13 +735,16 @@ def optimise_problem(problem_path, output_json=None, workers=None, scheduler=Non
         res = minimize_mam(obj, list(start.variables), list(prob.bounds), obj.constraints,
                            options=opts, executor=ex, history=hist, resume=resume)
     t_opt = time.perf_counter() - t0
+    # Rewrite the history as exactly this run's records in order: a resumed run (possibly
+    # with another budget) leaves the same bytes as an uninterrupted one, no stale lines.
+    atomic_write_text(hist, "".join(json.dumps(r, allow_nan=False) + "\n" for r in res.history))
     if not math.isfinite(res.fun):
         raise CrossgaugeError(f"{prob.name}: no successful evaluation ({res.message}); see {hist}")
     say(f"{prob.name}: {res.message}; re-simulating the optimum")
     best = evaluate_design(prob, start.with_variables(*res.x, name="candidate"), ref, keep_results=True)
-    data = start.to_dict()
-    data["name"] = prob.name
     x = [float(v) for v in res.x]
+    data = start.with_variables(*x).to_dict()
+    data["name"] = prob.name
     data["description"] = (f"{prob.name}: MAM optimum of {Path(prob.source).name} from {start.name} "
                            f"(fatigue band {prob.band[0]:g}-{prob.band[1]:g} mm from TP).")
     notes = dict(data.get("notes", {}))
