@@ -168,3 +168,37 @@ def test_reference_crossing_s1002_140():
     assert 0.0 < s.max_pressure_x_mm < 1000.0
     assert s.transition_x_mm is not None and 0.0 < s.transition_x_mm < 1000.0
     assert 89000.0 < s.max_normal_force_n < 500000.0
+
+
+def test_fast_rhs_equals_generic_loop():
+    """The interpreter-tuned Kalker/SHE right-hand side (model._make_rhs_fast) gives the
+    derivatives and recorded signals of the generic per-patch loop, for random states
+    across the crossing (wing rail, two-point contact, nose), with irregularities."""
+    from crossgauge.contact.tables import build_contact_table, plain_rail_table
+    from crossgauge.dynamics.model import Model, PreparedTable
+    from crossgauge.geometry import load_crossing
+
+    sc = load_scenario()
+    c = load_crossing(REPO / "optimisation" / "ref.json")
+    xg = np.arange(-300.0, 900.01, 50.0)
+    yg = np.arange(-3.0, 3.01, 1.0)
+    pc = PreparedTable(build_contact_table(c, "S1002", xg, yg), sc.e_modulus, sc.poisson)
+    pp = PreparedTable(plain_rail_table("54E1", "S1002", y_grid=yg), sc.e_modulus, sc.poisson)
+    m = Model(sc, pc, pp)
+    rng = np.random.default_rng(1)
+    x = np.linspace(-250.0, 850.0, 2001)
+    irr = [rng.normal(0, 0.5, x.size) for _ in range(2)] + [rng.normal(0, 1e-3, x.size) for _ in range(2)]
+    irr += [rng.normal(0, 0.2, x.size) for _ in range(2)]
+    fast = m.make_rhs(x, *irr)
+    gen = m.make_rhs(x, *irr, generic=True)
+    seen = np.zeros(3, dtype=int)
+    for k in rng.integers(0, x.size, 60):
+        s0 = m.static_state(float(x[k]))
+        s = list(np.asarray(s0) + rng.normal(0, 1, 21) * np.r_[[5e-6] * 8, 2e-4, 1e-3, [0.02] * 8, 0.02, 0.02, 0.5])
+        ra, rb = [], []
+        da, db = fast(int(k), s, ra), gen(int(k), s, rb)
+        np.testing.assert_allclose(da, db, rtol=1e-11, atol=1e-9)
+        np.testing.assert_allclose(np.asarray(ra[0][0]), np.asarray(rb[0][0]), rtol=1e-11, atol=1e-9)
+        assert ra[0][1] == pytest.approx(rb[0][1], rel=1e-11, abs=1e-9)
+        seen += [r[0] > 0 for r in ra[0][0]]
+    assert seen.min() >= 5, seen  # wing rail, nose and stock rail each in contact

@@ -26,19 +26,15 @@ def rk4(rhs, s0, dt: float, n_steps: int, record: list, progress=None):
     h = dt
     h2 = 0.5 * dt
     h6 = dt / 6.0
-    n = len(s)
-    rng = range(n)
     states = [s]
+    # zip over the state lists: the same arithmetic as indexing, fewer interpreter steps
     for step in range(n_steps):
         k0 = 2 * step
         k1 = rhs(k0, s, record)
-        s2 = [s[i] + h2 * k1[i] for i in rng]
-        k2 = rhs(k0 + 1, s2)
-        s3 = [s[i] + h2 * k2[i] for i in rng]
-        k3 = rhs(k0 + 1, s3)
-        s4 = [s[i] + h * k3[i] for i in rng]
-        k4 = rhs(k0 + 2, s4)
-        s = [s[i] + h6 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]) for i in rng]
+        k2 = rhs(k0 + 1, [a + h2 * b for a, b in zip(s, k1)])
+        k3 = rhs(k0 + 1, [a + h2 * b for a, b in zip(s, k2)])
+        k4 = rhs(k0 + 2, [a + h * b for a, b in zip(s, k3)])
+        s = [a + h6 * (b + 2.0 * (c + d) + e) for a, b, c, d, e in zip(s, k1, k2, k3, k4)]
         states.append(s)
         if progress is not None and (step + 1) % 1000 == 0:
             progress(step + 1, n_steps)
