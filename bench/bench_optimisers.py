@@ -12,6 +12,18 @@ exact L1 penalty f + P sum max(0, g - 1), P = 1e6 for the beam), SLSQP with
 finite-difference gradients. Prints figures, asserts nothing.
 
 Run: ``python bench/bench_optimisers.py`` (about a minute on 2 cores).
+
+The opt1 crossing problem (``--opt1 BUDGET``): the same measure against the best known
+feasible objective (the best feasible point of every run here and of the shipped MAM
+history ``optimisation/opt1.history.jsonl``), target ``f <= 1.01 f_best``, feasible to
+``max g <= 1 + 1e-3``. All methods work in the scaled variables u = (x - lb)/(ub - lb) in
+[0, 1]^4 (MAM scales internally), from ref. MAM's row is its shipped run (the same
+deterministic algorithm and problem: replayed from the history, no simulation); each peer
+gets BUDGET distinct evaluations (one evaluation = both wheels simulated, ~25 s CPU), two
+peers at a time. Evaluations at an x already in the shipped history are served from it
+(they still count). Nelder-Mead: exact L1 penalty with P = 10 (g is normalised, F0 ~ 1).
+``--robustness DIR``: the full robustness table (ref, opt1, opt2; both wheels; irr_1 and
+irr_2) written by crossgauge.optimise.robustness into DIR.
 """
 
 from __future__ import annotations
@@ -94,6 +106,118 @@ def run_mam(p, budget):
     return c.hit, len(c.seen)
 
 
+OPT = __import__("pathlib").Path(__file__).resolve().parents[1] / "optimisation"
+
+
+class _Opt1Scaled:
+    """opt1's objective and constraints in scaled variables; serves x from the shipped
+    history where it has them (exact float match)."""
+
+    def __init__(self):
+        import json
+
+        from crossgauge.geometry import load_design
+        from crossgauge.optimise.crossing import CrossingObjective, evaluate_design, load_problem
+
+        self.prob = load_problem(OPT / "opt1.toml")
+        self.lb = np.array([b[0] for b in self.prob.bounds])
+        self.ub = np.array([b[1] for b in self.prob.bounds])
+        ref = evaluate_design(self.prob, load_design(self.prob.reference_design), None)
+        self.obj = CrossingObjective(self.prob, ref)
+        self.known = {}
+        hist = OPT / "opt1.history.jsonl"
+        if hist.exists():
+            for line in hist.read_text().splitlines():
+                r = json.loads(line)
+                if r["status"] == "ok":
+                    self.known[tuple(r["x"])] = (r["f"], np.array(r["g"]))
+
+    def fg(self, u):
+        x = self.lb + np.clip(np.asarray(u, float), 0, 1) * (self.ub - self.lb)
+        k = tuple(float(v) for v in x)
+        if k in self.known:
+            return self.known[k]
+        try:
+            ev = self.obj.evaluate(x)
+            return float(ev["objective"]), np.asarray(ev["g"], float)
+        except Exception:  # a failed simulation: worst values, as a user would see them
+            from crossgauge.optimise.crossing import constraint_names
+
+            return 10.0, np.full(len(constraint_names(self.prob)), 10.0)
+
+
+def _opt1_peer(method, budget):
+    """Run one scipy peer on opt1 in scaled variables; returns the (f, max g) sequence."""
+    p = _Opt1Scaled()
+    seq, seen = [], {}
+
+    def ev(u):
+        u = np.clip(np.asarray(u, float), 0, 1)
+        k = u.tobytes()
+        if k not in seen:
+            if len(seen) >= budget:
+                raise StopIteration
+            seen[k] = p.fg(u)
+            seq.append((seen[k][0], float(np.max(seen[k][1]))))
+        return seen[k]
+
+    u0 = (np.array(p.obj.start.variables) - p.lb) / (p.ub - p.lb)
+    bounds = [(0.0, 1.0)] * 4
+    kw = {}
+    fun = lambda u: ev(u)[0]  # noqa: E731
+    if method == "Nelder-Mead":
+        fun = lambda u: (lambda fg: fg[0] + 10.0 * np.sum(np.maximum(0, fg[1] - 1)))(ev(u))  # noqa: E731
+        kw = dict(options={"maxfev": budget * 2})
+    else:
+        kw["constraints"] = [{"type": "ineq", "fun": lambda u: 1.0 - ev(u)[1]}]
+        if method == "COBYLA":
+            kw["options"] = {"maxiter": budget * 2, "rhobeg": 0.1}
+        elif method == "COBYQA":
+            kw["options"] = {"maxfev": budget * 2, "initial_tr_radius": 0.1}
+        elif method == "SLSQP":
+            kw["options"] = {"maxiter": budget}
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            minimize(fun, u0, method=method, bounds=bounds, **kw)
+    except StopIteration:
+        pass
+    return seq
+
+
+def opt1_row(budget, workers=2):
+    import json
+    from concurrent.futures import ProcessPoolExecutor
+
+    peers = ["COBYQA", "COBYLA", "Nelder-Mead", "SLSQP"]
+    t0 = time.time()
+    with ProcessPoolExecutor(max_workers=workers) as ex:
+        futs = {m: ex.submit(_opt1_peer, m, budget) for m in peers}
+        seqs = {m: f.result() for m, f in futs.items()}
+    hist = [json.loads(line) for line in (OPT / "opt1.history.jsonl").read_text().splitlines()]
+    seqs["MAM"] = [(r["f"], max(r["g"])) if r["status"] == "ok" else (np.inf, np.inf) for r in hist]
+    feas = [f for q in seqs.values() for f, g in q if g <= 1 + 1e-3]
+    fbest = min(feas)
+    target = 1.01 * fbest
+    print(f"\nopt1 crossing problem: best known feasible F0 = {fbest:.4f}; target F0 <= {target:.4f}; "
+          f"peer budget {budget} evaluations (MAM: its shipped run of {len(hist)})")
+    hits = {}
+    for m in ["MAM"] + peers:
+        hit = next((i + 1 for i, (f, g) in enumerate(seqs[m]) if g <= 1 + 1e-3 and f <= target), None)
+        bestm = min([f for f, g in seqs[m] if g <= 1 + 1e-3], default=float("nan"))
+        hits[m] = hit
+        print(f"  {m:12s} evaluations to target: {'-' if hit is None else hit:>4}   "
+              f"(of {len(seqs[m])}; its best feasible F0 {bestm:.4f})")
+    ok = [(v, m) for m, v in hits.items() if m != "MAM" and v is not None]
+    if hits["MAM"] is None:
+        print("note: opt1: MAM did not reach the target")
+    elif ok and hits["MAM"] > 0.5 * min(ok)[0]:
+        print(f"note: opt1: MAM needs {hits['MAM']} vs {min(ok)[1]} {min(ok)[0]} -> NOT at most half")
+    elif not ok:
+        print(f"opt1: no peer reached the target within {budget} evaluations (MAM: {hits['MAM']})")
+    print(f"opt1 row wall time {time.time() - t0:.0f} s")
+
+
 def main():
     problems = [
         ("Rosenbrock 2-D, noise 1e-3 abs", lambda s: Rosenbrock(2, noise=1e-3, seed=s), 400),
@@ -153,4 +277,24 @@ def main():
 
 
 if __name__ == "__main__":
-    main()
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--opt1", type=int, metavar="BUDGET", default=0,
+                    help="also run the opt1 crossing row with this peer budget (e.g. 12)")
+    ap.add_argument("--only-opt1", action="store_true", help="skip the analytic problems")
+    ap.add_argument("--robustness", metavar="DIR", help="write the full robustness table into DIR")
+    a = ap.parse_args()
+    if not a.only_opt1:
+        main()
+    if a.opt1:
+        opt1_row(a.opt1)
+    if a.robustness:
+        from crossgauge.optimise.robustness import robustness
+
+        d = robustness([OPT / "ref.json", OPT / "opt1.json", OPT / "opt2.json"], a.robustness, force=True,
+                       progress=print)
+        print(f"{'design':8s}{'wheel':14s}{'irr':8s}{'max p (MPa)':>13s}{'x (mm)':>10s}{'in band':>9s}{'vs ref':>8s}")
+        for r in d["rows"]:
+            print(f"{r['design']:8s}{r['wheel']:14s}{r['irregularity']:8s}{r['max_pressure_mpa']:13.1f}"
+                  f"{r['max_pressure_x_mm']:10.1f}{str(r['in_band']):>9s}{r['ratio_to_first']:8.3f}")

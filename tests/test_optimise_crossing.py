@@ -178,7 +178,7 @@ def _write_problem(tmp_path, edit=None, text=None):
     ([("from_mm = 250.0", "from_mm = 460.0")], "band"),
     ([("margin_mm = 10.0", "margin_mm = 10.0\nwidth = 3")], "width"),
     ([("speeds_kmh = [140.0]", "speeds_kmh = [-5]")], "speeds_kmh"),
-    ([("\nmax_evals = 40", "\nmax_evalz = 40")], "max_evalz"),
+    ([("\nmax_evals = 30", "\nmax_evalz = 30")], "max_evalz"),
     ([("dy_mm = 0.5", "dy_mm = 0.0")], "grid"),
     ([('start_design = ' + json.dumps(str(OPT / "ref.json")), 'start_design = "missing.json"')], "start_design"),
     ([("[weights]", "[weights\n")], "TOML"),
@@ -248,7 +248,7 @@ class _FakeEval:
 def test_resume_does_not_repeat_evaluations(tmp_path, monkeypatch):
     import crossgauge.optimise.crossing as oc
 
-    p = _write_problem(tmp_path, edit=[("\nmax_evals = 40", "\nmax_evals = 12")])
+    p = _write_problem(tmp_path, edit=[("\nmax_evals = 30", "\nmax_evals = 12")])
     # uninterrupted run
     full = _FakeEval()
     monkeypatch.setattr(oc, "evaluate_design", full)

@@ -52,6 +52,7 @@ import numpy as np
 
 from crossgauge.errors import CrossgaugeError
 from crossgauge.optimise.approximation import FORMS, Approximation, fit_response, positive_map
+from crossgauge.optimise.executors import SerialExecutor
 
 __all__ = ["MAMOptions", "MAMResult", "minimize_mam"]
 
@@ -279,7 +280,9 @@ class _Run:
             if rec is None:
                 todo.append(i)
         futures = {}
-        if self.executor is not None and len(todo) > 1:
+        # A serial executor would run the whole plan at submit time, before any record is
+        # written: evaluate in order instead, so an interruption keeps every finished one.
+        if self.executor is not None and len(todo) > 1 and not isinstance(self.executor, SerialExecutor):
             futures = {i: self.executor.submit(_evaluate, self.fun, self.cons, xs[i]) for i in todo}
         for i, (x, u) in enumerate(zip(xs, us)):
             key = tuple(float(v) for v in x)
