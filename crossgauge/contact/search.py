@@ -268,6 +268,23 @@ def _best_per_group(cell, group, z, keep):
 
 
 # --------------------------------------------------------------------------- surfaces
+def slice_gauge_offset(crossing) -> float:
+    """mm, the main gauge line of a slice set in its own y: per slice the gauge-side
+    point 14 mm below its top (the lowest y where z >= top − 14), median over the slices.
+
+    Measured sets need not put y = 0 on the gauge line (the UK 1:9.25 benchmark set has
+    y = 0 on the rail centre line, the gauge face at y ≈ −34.5 mm); the search frame
+    does (module docstring), so the wheel's taping line lands on the running surface
+    and not on the rail's field side. Assumes, like the slot rule in tables.py, that the
+    slices hold the main-route side only (nose and one wing rail), field side at +y.
+    """
+    g = []
+    for z in np.asarray(crossing.z):
+        top = float(np.max(z))
+        g.append(float(np.min(crossing.y[z >= top - 14.0])))
+    return float(np.median(g))
+
+
 class CrossingSurface:
     """z_rail(x, y) of a crossing from its sections (ParametricCrossing or SlicedCrossing)."""
 
@@ -280,6 +297,12 @@ class CrossingSurface:
         self.floor_z = float(crossing.floor_z)
         self.parametric = getattr(crossing, "kind", "") == "parametric"
         self.x_tip = float(getattr(crossing, "x_tip", 0.0))
+        #: mm, lateral position of the main gauge line in the crossing's own y: the frame
+        #: y of this surface is crossing y − y_offset (0 for designs, whose y = 0 is the
+        #: nose's main gauge line by construction).
+        self.y_offset = 0.0
+        if getattr(crossing, "kind", "") == "slices":
+            self.y_offset = slice_gauge_offset(crossing)
 
     def heights(self, xs, y) -> np.ndarray:
         """(len(xs), len(y)) rail z (mm) from crossing.section(x).height(y); no rail → −1000.
@@ -290,11 +313,11 @@ class CrossingSurface:
         from . import surface_fast
 
         kind = getattr(self.crossing, "kind", "")
+        y = np.asarray(y, dtype=float) + self.y_offset
         if kind == "parametric":
             return surface_fast.ParametricHeights(self.crossing, max_step=0.5).heights(xs, y)
         if kind == "slices":
             return surface_fast.sliced_heights(self.crossing, xs, y)
-        y = np.asarray(y, dtype=float)
         out = np.empty((len(xs), len(y)))
         for i, x in enumerate(xs):
             out[i] = self.crossing.section(float(x), max_step=0.5).height(y)
@@ -314,20 +337,37 @@ class CrossingSurface:
             return "wing_main"
         return "other"
 
+    def _on_nose_many(self, x, y, z) -> np.ndarray:
+        """For slice-set contacts at frame (x, y, z): True where the contact is on the
+        nose, i.e. at or after the tip (x >= x_tip) and on the part that starts at the
+        main gauge line: no flangeway (a point more than 20 mm below the contact)
+        between y = 1 mm and the contact. A wing-rail contact has the flangeway between
+        it and the gauge line; before the tip the straight wing rail owns the gauge line.
+        The sections are taken at x rounded to 1 mm (a 20 mm drop does not care)."""
+        from .surface_fast import sliced_heights
+
+        x, y, z = (np.atleast_1d(np.asarray(v, dtype=float)) for v in (x, y, z))
+        out = np.zeros(len(x), dtype=bool)
+        after = x >= self.x_tip
+        if not after.any():
+            return out
+        xs, ys, zs = x[after], y[after], z[after]
+        ux, inv = np.unique(np.round(xs), return_inverse=True)
+        step = 0.5
+        grid = 1.0 + step * np.arange(max(int(np.ceil((float(np.max(ys)) - 1.0) / step)) + 1, 1))
+        Z = sliced_heights(self.crossing, ux, grid + self.y_offset)  # (nu, ng)
+        low = np.minimum.accumulate(Z, axis=1)  # lowest point from the gauge line out to y
+        k = np.clip(np.floor((ys - 1.0) / step).astype(int), -1, len(grid) - 1)
+        lowest = np.where(k >= 0, low[inv, np.maximum(k, 0)], np.inf)
+        out[after] = ~(lowest < zs - 20.0)
+        return out
+
     def _sliced_parts(self, pts):
-        """Parts by lateral ordering (slice sets have no part names): see tables.py."""
-        order = sorted(range(len(pts)), key=lambda k: -pts[k].y_rail)
-        parts = ["other"] * len(pts)
-        if len(pts) >= 2:
-            parts[order[0]] = "wing_main"
-            parts[order[1]] = "nose"
-        elif len(pts) == 1:
-            p = pts[0]
-            yy = p.y_rail + np.arange(1.0, 80.0, 0.5)
-            z = self.crossing.section(p.x_rail).height(yy)
-            deep = np.isfinite(z) & (z < p.z_rail - 20.0)
-            parts[0] = "nose" if deep.any() else "wing_main"
-        return parts
+        """Parts of a slice set's contacts (no part names there): see tables.py."""
+        if not pts:
+            return []
+        nose = self._on_nose_many([p.x_rail for p in pts], [p.y_rail for p in pts], [p.z_rail for p in pts])
+        return ["nose" if q else "wing_main" for q in nose]
 
     def label(self, pts):
         if self.parametric:
@@ -370,24 +410,9 @@ class CrossingSurface:
             g_plus = np.asarray(c.wing_gauge_y(x)[1], dtype=float) * np.ones(n)
             part = np.where(nose, NOSE, np.where(y >= g_plus - 1.0, WING, OTHER))
         else:
-            part = np.full(n, OTHER)
-            if n:
-                # by lateral order within each cell (stable, as sorted() in _sliced_parts)
-                order = np.lexsort((np.arange(n), -y, cell))
-                cs = cell[order]
-                start = np.r_[True, cs[1:] != cs[:-1]]
-                first = np.nonzero(start)[0]
-                rank = np.arange(n) - np.repeat(first, np.diff(np.r_[first, n]))
-                count = np.repeat(np.diff(np.r_[first, n]), np.diff(np.r_[first, n]))
-                pr = np.full(n, OTHER)
-                pr[(count >= 2) & (rank == 0)] = WING
-                pr[(count >= 2) & (rank == 1)] = NOSE
-                part[order] = pr
-                for q in order[count == 1]:
-                    yy = y[q] + np.arange(1.0, 80.0, 0.5)
-                    z = self.crossing.section(float(x[q])).height(yy)
-                    deep = np.isfinite(z) & (z < pts["z_rail"][q] - 20.0)
-                    part[q] = NOSE if deep.any() else WING
+            # nose: after the tip, on the part that starts at the main gauge line
+            # (see _on_nose_many); any other contact is on the wing rail
+            part = np.where(self._on_nose_many(x, y, pts["z_rail"]), NOSE, WING)
         keep = part != OTHER
         dropped = int(n - keep.sum())
         group = part if max_patches == 2 else np.zeros(n, dtype=int)

@@ -44,10 +44,13 @@ Patch slots (consistent over the whole table, decided by where the contact lies)
   before the nose exists: every rail contact), slot 1 = nose (x_c >= x_tip and
   −1 <= y_rail <= w(x_c) + 1). Contacts on the diverging wing rail or the flangeway floor
   are dropped (counted in meta["n_dropped"]).
-* SlicedCrossing (no parts): by lateral ordering. Two or more contacts: the one with the
-  largest y_rail is the wing rail (slot 0), the next the nose (slot 1). A single contact
-  is the nose if the section has a flangeway (a point more than 20 mm below the contact)
-  at larger y within 80 mm, else the wing rail.
+* SlicedCrossing (no parts): the frame y is the slice y minus the set's main gauge line
+  (search.slice_gauge_offset, meta["y_frame_offset_mm"]). A contact is on the nose
+  (slot 1) if it lies at or after the tip (x_c >= crossing.x_tip) on the part that
+  starts at the main gauge line: no flangeway (a point more than 20 mm below the
+  contact) between y = 1 mm and the contact. Any other contact is on the wing rail
+  (slot 0): before the tip the straight wing rail owns the gauge line, after it the
+  wing rail lies beyond the flangeway. Per slot the highest contact is kept.
 * Plain rail: slot 0 = the highest contact (the one nearest to touching). With
   max_patches = 2, slot 0 = contacts on the crown side (y_rail > y_corner, the R80/R13
   joint, about 10 mm from the gauge line), slot 1 = gauge corner / flange contacts.
@@ -371,6 +374,7 @@ def build_contact_table(crossing, wheel, x_grid_mm, y_grid_mm, r0=460.0, max_pat
         "patch_names": list(surf.patch_names(max_patches)),
         "y_taping_centred": cs.y_taping,
         "search": cs.params(),
+        "y_frame_offset_mm": float(getattr(surf, "y_offset", 0.0)),
         "n_dropped": int(n_dropped),
         "key": table_cache_key(surf.hash, wname, xg, yg, r0, max_patches,
                                json.dumps(cs.params(), sort_keys=True)),

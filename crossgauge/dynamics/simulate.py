@@ -77,13 +77,24 @@ def _wheel_name(wheel) -> str:
     return str(getattr(wheel, "name", "") or "wheel")
 
 
-def crossing_tables(crossing, wheel, sc: Scenario, cache_dir=CACHE_DIR, progress=None):
+def crossing_tables(crossing, wheel, sc: Scenario, cache_dir=CACHE_DIR, progress=None,
+                    x_range_mm=None):
     """(crossing table, plain stock-rail table) for the wheel, cached as .npz in
-    cache_dir keyed by crossing.hash + wheel + grids (x over crossing.x_extent)."""
+    cache_dir keyed by crossing.hash + wheel + grids (x over crossing.x_extent). For
+    a slice set the x grid is cut to x_range_mm = (lo, hi) if given: a measured set may
+    span 125 m (the UK benchmark does) of which a passage needs a few metres. A design's
+    extent is the crossing itself (a few metres) and is always kept whole, so its table
+    (and cache key) does not depend on the run."""
     from crossgauge.contact.tables import (ContactTable, build_contact_table, plain_rail_table,
                                            table_cache_key)
 
     x0, x1 = crossing.x_extent
+    if x_range_mm is not None and getattr(crossing, "kind", "") != "parametric":
+        x0, x1 = max(x0, float(x_range_mm[0])), min(x1, float(x_range_mm[1]))
+        if x1 <= x0:
+            from crossgauge.dynamics.scenario import ScenarioError
+            raise ScenarioError(f"the run [{x_range_mm[0]:.0f}, {x_range_mm[1]:.0f}] mm does not overlap "
+                                f"the crossing's extent {crossing.x_extent}: check start_x_mm/end_x_mm")
     xg = np.arange(math.ceil(x0), math.floor(x1) + 1e-9, sc.table_dx)
     yg = np.arange(sc.table_y_min, sc.table_y_max + 1e-9, sc.table_dy)
     r0 = sc.r0 * 1000.0
@@ -114,16 +125,29 @@ def crossing_tables(crossing, wheel, sc: Scenario, cache_dir=CACHE_DIR, progress
     return out[0], out[1]
 
 
+#: mm, the crossing table reaches this far beyond the run (the contact lies up to
+#: xi_max = 60 mm ahead of the axle; the table is clamped at its ends).
+_TABLE_MARGIN_MM = 200.0
+
+
+def run_range_mm(sc: Scenario, irregularity=None, start_x_mm=None, end_x_mm=None):
+    """(start, end) axle x (mm) of a run: the scenario's, started `lead_in` before the
+    first irregularity."""
+    irrs = resolve_irregularities(irregularity)
+    start = sc.start_x * 1000.0 if start_x_mm is None else float(start_x_mm)
+    if irrs and start_x_mm is None:
+        start = min(start, min(i.x_start_mm for i in irrs) - sc.lead_in * 1000.0)
+    end = sc.end_x * 1000.0 if end_x_mm is None else float(end_x_mm)
+    return start, end
+
+
 def run_model(sc: Scenario, table, opp_table, irregularity=None, start_x_mm=None,
               end_x_mm=None, progress=None, state0=None) -> SimulationResult:
     """Integrate the model over [start, end] with given tables (ContactTable-like);
     the lower-level entry used by `simulate` and the validation tests."""
     t_run = time.perf_counter()
     irrs = resolve_irregularities(irregularity)
-    start = sc.start_x * 1000.0 if start_x_mm is None else float(start_x_mm)
-    if irrs and start_x_mm is None:
-        start = min(start, min(i.x_start_mm for i in irrs) - sc.lead_in * 1000.0)
-    end = sc.end_x * 1000.0 if end_x_mm is None else float(end_x_mm)
+    start, end = run_range_mm(sc, irrs, start_x_mm, end_x_mm)
     V = sc.speed
     n = max(1, int(round((end - start) / 1000.0 / V / sc.dt)))
     pc = table if isinstance(table, PreparedTable) else PreparedTable(table, sc.e_modulus, sc.poisson)
@@ -198,7 +222,9 @@ def simulate(crossing, wheel, speed_kmh: float = 140.0, scenario=None, irregular
     if isinstance(table, (tuple, list)):
         table, opp = table
     if table is None or opp is None:
-        tc, tp = crossing_tables(crossing, wheel, sc, progress=progress)
+        lo, hi = run_range_mm(sc, irregularity)
+        tc, tp = crossing_tables(crossing, wheel, sc, progress=progress,
+                                 x_range_mm=(lo - _TABLE_MARGIN_MM, hi + _TABLE_MARGIN_MM))
         table = table if table is not None else tc
         opp = opp if opp is not None else tp
     res = run_model(sc, table, opp, irregularity=irregularity, progress=progress)
