@@ -167,3 +167,21 @@ def test_vectorised_build_equals_per_cell_search(ref, wheel):
                 assert tab.valid[i, j, s] == p.valid
                 n_cmp += 1
     assert n_cmp > 100
+
+
+def test_vectorised_fill_equals_per_row_fill():
+    """_fill_absent_all (one index map for all fields) fills exactly as the per-row
+    _fill_absent, on random presence patterns with empty rows and empty slots."""
+    from crossgauge.contact.tables import _fill_absent, _fill_absent_all
+
+    rng = np.random.default_rng(0)
+    for trial in range(300):
+        nx, ny = rng.integers(1, 9, 2)
+        pr = rng.random((nx, ny, 2)) < rng.random()
+        if trial % 5 == 0:
+            pr[rng.integers(0, nx)] = False
+        a = rng.random((nx, ny, 2))
+        d = {"f": a.copy()}
+        _fill_absent(a, pr)
+        _fill_absent_all(d, pr, ["f"])
+        assert np.array_equal(a, d["f"])

@@ -609,6 +609,8 @@ class ContactSearch:
         f = (x - self.xf[0]) / self.dxi
         i = np.clip(np.floor(f).astype(int), 0, len(self.xf) - 2)
         t = np.clip(f - i, 0.0, 1.0)[:, None]
+        if not t.any():  # x on the sampling grid (tables: x multiples of dxi): exact rows
+            return self.H[i]
         return (1 - t) * self.H[i] + t * self.H[i + 1]
 
     def rail_z(self, x: float, y) -> np.ndarray:
@@ -835,17 +837,19 @@ class ContactSearch:
                     jc = jp[starts]
                     u[:, jc] = tmax - self.r0
                     kst[:, jc] = kp[np.minimum(first, len(jp) - 1)]
-            u = np.where(on, u, -np.inf)
-            parts.append(self._cells_row(ix, u, kst, on))
-        out = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+            parts.append((np.where(on, u, -np.inf), kst))
+        # the maxima of every cell of all rows at once (cell row r = ix * m + iy)
+        U = np.concatenate([p[0] for p in parts])
+        KS = np.concatenate([p[1] for p in parts])
+        out = self._cells_row(U, KS, np.tile(on, (len(xs), 1)), m)
         return self._patches(xs, y_ws, out)
 
-    def _cells_row(self, ix, u, kst, on) -> dict:
-        """Separate local maxima of u (m, ny) per cell of one x row, as `_maxima` finds
-        them: depth filter and the neighbour test vectorised, the merge loop (order-
-        dependent, rare) in Python only for the cells that need it."""
-        m, ny = u.shape
-        up = np.full((m, ny + 2), -np.inf)
+    def _cells_row(self, u, kst, on, m) -> dict:
+        """Separate local maxima of u (cells, ny) per cell (row r = ix·m + iy), as
+        `_maxima` finds them: depth filter and the neighbour test vectorised, the merge
+        loop (order-dependent, rare) in Python only for the cells that need it."""
+        ny = u.shape[1]
+        up = np.full((u.shape[0], ny + 2), -np.inf)
         up[:, 1:-1] = u
         mask = (up[:, 1:-1] > up[:, :-2]) & (up[:, 1:-1] >= up[:, 2:]) & (u > _NO_RAIL / 2)
         mask &= (on.sum(axis=1) >= 3)[:, None]
@@ -885,7 +889,8 @@ class ContactSearch:
         jhi = ny - 1 - np.argmax(onn[:, ::-1], axis=1)
         inner = (j > jlo) & (j < jhi)
         jm, jpp = np.clip(j - 1, 0, ny - 1), np.clip(j + 1, 0, ny - 1)
-        return {"ix": np.full(len(iy), ix, dtype=np.int64), "iy": iy.astype(np.int64), "j": j,
+        cr = iy.astype(np.int64)  # the cell row
+        return {"ix": cr // m, "iy": cr % m, "j": j,
                 "k": kst[iy, j], "u_0": u[iy, j], "u_m": np.where(inner, u[iy, jm], 0.0),
                 "u_p": np.where(inner, u[iy, jpp], 0.0), "inner_y": inner}
 

@@ -280,6 +280,44 @@ def _fill_absent(arr: np.ndarray, present: np.ndarray) -> None:
             a[i] = a[k]
 
 
+def _nearest_index(mask: np.ndarray) -> np.ndarray:
+    """For a 2-D boolean mask (rows, n): per row and position j the index `_fill_absent`
+    copies from, the nearest True position (ties: the lower one); j itself where True.
+    Rows without any True get −1."""
+    rows, n = mask.shape
+    j = np.broadcast_to(np.arange(n), mask.shape)
+    prev = np.maximum.accumulate(np.where(mask, j, -1), axis=1)  # last True <= j
+    nxt = np.minimum.accumulate(np.where(mask, j, n)[:, ::-1], axis=1)[:, ::-1]  # first True >= j
+    first = np.where(mask.any(axis=1), np.argmax(mask, axis=1), -1)[:, None]
+    last = np.where(mask.any(axis=1), n - 1 - np.argmax(mask[:, ::-1], axis=1), -1)[:, None]
+    left = np.where(prev >= 0, prev, first)
+    right = np.where(nxt < n, nxt, last)
+    pick = np.where(np.abs(left - j) <= np.abs(right - j), left, right)
+    return np.where(mask.any(axis=1)[:, None], pick, -1)
+
+
+def _fill_absent_all(arrs: dict, present: np.ndarray, names) -> None:
+    """`_fill_absent` for several fields of the same slots at once: the source cell of
+    every absent cell depends on `present` only, so it is found once (vectorised: the
+    nearest present cell along y in the row, ties to the lower y; rows with nothing take
+    the nearest row that has something, ties to the lower x)."""
+    nx, ny, P = present.shape
+    for p in range(P):
+        m = present[:, :, p]
+        if not m.any():
+            for n in names:
+                arrs[n][:, :, p] = 0.0
+            continue
+        jy = _nearest_index(m)  # (nx, ny)
+        rows_with = m.any(axis=1)
+        ix = _nearest_index(rows_with[None, :])[0]  # (nx,)
+        src_i = np.broadcast_to(ix[:, None], (nx, ny))
+        src_j = jy[ix]  # the chosen row's own y fill
+        for n in names:
+            a = arrs[n][:, :, p]
+            a[:] = a[src_i, src_j]
+
+
 def _assemble(x_grid, y_grid, cells, max_patches, meta) -> ContactTable:
     """cells[i][j] = list of (slot, ContactPoint) -> ContactTable."""
     nx, ny, P = len(x_grid), len(y_grid), max_patches
@@ -380,9 +418,7 @@ def build_contact_table(crossing, wheel, x_grid_mm, y_grid_mm, r0=460.0, max_pat
                                json.dumps(cs.params(), sort_keys=True)),
     }
     if hasattr(surf, "assign_slots_arrays"):
-        for n in FIELDS:
-            if n != "z_touch":
-                _fill_absent(arrs[n], present)
+        _fill_absent_all(arrs, present, [n for n in FIELDS if n != "z_touch"])
         arrs["z_touch"][~present] = Z_ABSENT
         table = ContactTable(x_grid=xg, y_grid=yg, valid=valid, present=present, meta=meta, **arrs)
     else:
