@@ -31,6 +31,10 @@ Geometric, per design:
 * ``slope_II_III``, ``slope_III_IV``: slope / max_slope <= 1 (bounded slopes).
 * ``grind`` (opt2): the running surface nowhere above the parent design's (opt1) on a
   dense (x, y) grid over the grinding zone: g = 1 + (max(z - z_parent) - tol)/0.1 mm.
+  The zone: the wing rails from the start of their bend, the nose from
+  ``[grindability] nose_from_mm`` (opt2: section II, 150 mm; module opt2.toml says why);
+  the whole-surface figures are reported beside it. ``cap_at_parent``: the upper side
+  limits of x1/x2/x4 become the parent's values (a grinder only lowers them).
 
 A DesignError from the design validation (e.g. a falling nose) makes the evaluation fail
 (recorded by MAM, which shrinks its box); with the side limits of the shipped problems it
@@ -180,6 +184,9 @@ class CrossingProblem:
     grind_dx_mm: float
     grind_dy_mm: float
     grind_tol_mm: float
+    grind_nose_from_mm: float | None
+    grind_cap: tuple
+    grind_hold: dict
     mam: dict
     grid: TableGrid
     scenario: str | None
@@ -307,7 +314,15 @@ def load_problem(path) -> CrossingProblem:
             _err(src, f"[variables] {k} = {v!r} must be [low, high] with low < high ({VAR_MEANING[k]})")
         bounds.append((float(v[0]), float(v[1])))
     gr = d.get("grindability", {})
-    _keys(gr, {"parent", "dx_mm", "dy_mm", "tol_mm"}, src, "grindability")
+    _keys(gr, {"parent", "dx_mm", "dy_mm", "tol_mm", "nose_from_mm", "cap_at_parent", "hold_near_parent"},
+          src, "grindability")
+    hold = gr.get("hold_near_parent", {})
+    _keys(hold, VAR_NAMES, src, "grindability.hold_near_parent")
+    hold = {k: _num(hold, k, src, "grindability.hold_near_parent", lo=1e-6) for k in hold}
+    cap = gr.get("cap_at_parent", [])
+    if not isinstance(cap, list) or not all(c in ("x1", "x2", "x4") for c in cap):
+        _err(src, f"[grindability] cap_at_parent = {cap!r} must list some of x1, x2, x4 (the heights a "
+                  "grinder can only lower)")
     parent = None
     if "parent" in gr:
         if not isinstance(gr["parent"], str) or not gr["parent"]:
@@ -356,11 +371,32 @@ def load_problem(path) -> CrossingProblem:
         grind_dx_mm=_num(gr, "dx_mm", src, "grindability", default=10.0, lo=0.5),
         grind_dy_mm=_num(gr, "dy_mm", src, "grindability", default=0.5, lo=0.05),
         grind_tol_mm=_num(gr, "tol_mm", src, "grindability", default=0.0, lo=0.0),
+        grind_nose_from_mm=(_num(gr, "nose_from_mm", src, "grindability", lo=-5000.0, hi=5000.0)
+                            if "nose_from_mm" in gr else None),
+        grind_cap=tuple(cap),
+        grind_hold=hold,
         mam=dict(sorted(mam.items())), grid=grid, scenario=scen,
         plot_designs=tuple(str((base / s).resolve()) for s in pd),
         text_hash=hashlib.sha256(raw).hexdigest()[:12],
     )
     from crossgauge.geometry import load_design
+    if prob.grind_cap or prob.grind_hold:
+        pv = load_design(parent).variables
+        bl = list(prob.bounds)
+        for c in prob.grind_cap:
+            i = VAR_NAMES.index(c)
+            lo, hi = bl[i]
+            if not lo < pv[i]:
+                _err(src, f"[grindability] cap_at_parent: the parent's {c} = {pv[i]} is at or below the side "
+                          f"limit {lo}: nothing left to grind")
+            bl[i] = (lo, min(hi, float(pv[i])))
+        for c, r in prob.grind_hold.items():
+            i = VAR_NAMES.index(c)
+            lo, hi = bl[i]
+            bl[i] = (max(lo, float(pv[i]) - r), min(hi, float(pv[i]) + r))
+            if not bl[i][0] < bl[i][1]:
+                _err(src, f"[grindability] hold_near_parent {c}: empty range around the parent's {pv[i]}")
+        prob = replace(prob, bounds=tuple(bl))
     x0 = load_design(start).variables
     for i, (lo, hi) in enumerate(prob.bounds):
         if not lo <= x0[i] <= hi:
@@ -381,7 +417,7 @@ def constraint_names(problem: CrossingProblem) -> list:
 
 
 # --------------------------------------------------------------------------- surfaces
-def surface_grid(crossing, xs, ys) -> np.ndarray:
+def surface_grid(crossing, xs, ys, nose_from_mm=None) -> np.ndarray:
     """Running-surface z (mm) on the (x, y) grid, shape (len(xs), len(ys)): wing rails as
     in `exact_height`, the nose from its B-spline sampled densely (4001 parameters) and
     interpolated in y (the spline's y is monotone in its parameter). Fast stand-in for
@@ -396,7 +432,7 @@ def surface_grid(crossing, xs, ys) -> np.ndarray:
         z = np.full_like(ys, crossing.floor_z)
         for yc in (g_minus - half, g_plus + half):
             z = np.maximum(z, raise_ + crossing.head.height(ys - yc))
-        if crossing.has_nose(x):
+        if crossing.has_nose(x) and (nose_from_mm is None or x >= nose_from_mm):
             sp = crossing.nose_spline(x)(t)
             w = float(crossing.nose_width(x))
             m = (ys >= 0.0) & (ys <= w)
@@ -416,20 +452,20 @@ def _grind_grid(design, dx, dy):
     return xs, ys
 
 
-def grindability(design, parent, dx=10.0, dy=0.5) -> dict:
+def grindability(design, parent, dx=10.0, dy=0.5, nose_from_mm=None) -> dict:
     """How `design` is reached from `parent` by grinding: on the dense grid,
     min_clearance_mm = min(z_parent - z) (>= 0: nowhere above), max_above_mm,
     max_removal_mm, volume_mm3 = sum of (z_parent - z)+ dx dy (material removed)."""
     from crossgauge.geometry import ParametricCrossing
 
     xs, ys = _grind_grid(parent, dx, dy)
-    z = surface_grid(ParametricCrossing(design), xs, ys)
-    zp = surface_grid(ParametricCrossing(parent), xs, ys)
+    z = surface_grid(ParametricCrossing(design), xs, ys, nose_from_mm)
+    zp = surface_grid(ParametricCrossing(parent), xs, ys, nose_from_mm)
     diff = zp - z
     return {"min_clearance_mm": float(diff.min()), "max_above_mm": float(max(0.0, -diff.min())),
             "max_removal_mm": float(diff.max()),
             "volume_mm3": float(np.clip(diff, 0.0, None).sum() * dx * dy),
-            "grid": {"dx_mm": dx, "dy_mm": dy, "nx": len(xs), "ny": len(ys),
+            "grid": {"dx_mm": dx, "dy_mm": dy, "nx": len(xs), "ny": len(ys), "nose_from_mm": nose_from_mm,
                      "x_from_mm": float(xs[0]), "x_to_mm": float(xs[-1]),
                      "y_from_mm": float(ys[0]), "y_to_mm": float(ys[-1])}}
 
@@ -530,8 +566,14 @@ def evaluate_design(problem: CrossingProblem, design, reference: dict | None = N
     out = {"design": design.name, "x": list(design.variables), "objective": f,
            "wear_ratio": wear, "cases": cases}
     if problem.grind_parent:
-        gr = grindability(design, load_design(problem.grind_parent), problem.grind_dx_mm, problem.grind_dy_mm)
+        gr = grindability(design, load_design(problem.grind_parent), problem.grind_dx_mm, problem.grind_dy_mm,
+                          problem.grind_nose_from_mm)
         g.append(1.0 + (-gr["min_clearance_mm"] - problem.grind_tol_mm) / 0.1)  # per 0.1 mm above
+        if problem.grind_nose_from_mm is not None:  # reported, not constrained (module docstring)
+            full = grindability(design, load_design(problem.grind_parent), problem.grind_dx_mm,
+                                problem.grind_dy_mm)
+            gr["whole_surface_min_clearance_mm"] = full["min_clearance_mm"]
+            gr["whole_surface_max_above_mm"] = full["max_above_mm"]
         out["grindability"] = gr
     out["g"] = g
     out["constraint_names"] = constraint_names(problem)
