@@ -202,10 +202,17 @@ def test_target_differs_reachability(ref, tmp_path):
     s = rep["summary"]
     assert not s["reachable_by_grinding"]
     x_s3 = d.section_x[2]
+    # the truth: the nose crown difference of the two designs along x (the whole nose
+    # section moves with its crown height)
+    x = np.arange(ref.x_tip + 5, d.section_x[-1], 0.5)
+    diff = higher.nose_height(x) - ref.nose_height(x)
     zone = next(z for z in s["unreachable_zones"] if z["x_from_mm"] <= x_s3 <= z["x_to_mm"])
-    assert abs(zone["missing_max_mm"] - 0.4) < 0.05
-    # nothing to grind: the target stands above the built crossing everywhere it differs
-    assert s["grind_max_mm"] < 0.05
+    assert abs(zone["missing_max_mm"] - diff.max()) < 0.05
+    # PCHIP: raising section 3 steepens the crown's slope at section 2, so the higher
+    # target dips below the built nose before it: there the scan stands above it
+    assert abs(s["grind_max_mm"] - max(-diff.min(), 0.0)) < 0.05
+    x_grind = s["grind_max_at_mm"][0]
+    assert higher.nose_height(x_grind) < ref.nose_height(x_grind)
 
 
 def _no_leftovers(tmp_path, names):

@@ -169,10 +169,11 @@ def compare(scan_path, crossing, out_dir, templates_manifest=None, options=None,
     cy = ((pts[:, 1] - surf.gy[0]) / 3.0).astype(np.int64)
     key = cx * (int((surf.gy[-1] - surf.gy[0]) / 3.0) + 2) + cy
     fin = np.isfinite(dz)
-    uk, inv = np.unique(key, return_inverse=True)
+    # the points are cropped to the design's footprint: the keys are bounded, no unique
     from .grinding import group_median as _gm
 
-    cmed = _gm(inv[fin], dz[fin], len(uk))[inv]
+    key = np.clip(key, 0, None)
+    cmed = _gm(key[fin], dz[fin], int(key.max()) + 1 if len(key) else 1)[key]
     good = ~fin | (np.abs(dz - cmed) <= opt.outlier_gate_mm)
     n_out += int((~good).sum())
     pts, dn, dz = pts[good], dn[good], dz[good]

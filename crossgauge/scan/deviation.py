@@ -114,6 +114,7 @@ class DesignSurface:
         gzx, gzy = np.gradient(np.nan_to_num(self.gz, nan=self.floor_z), self.dx, self.dy)
         self.gzx, self.gzy = gzx, gzy
         self.slope = np.hypot(gzx, gzy)
+        self._gz_flat = np.ascontiguousarray(self.gz).ravel()  # for scalar gathers
         # Where the height field may answer the normal distance (see `closest`): nodes
         # whose box of half-width R mm holds only smooth nodes (defined, slope <=
         # SMOOTH_SLOPE: no face, edge or nose tip nearby), for R in CLEAR_MM; a node's
@@ -186,27 +187,43 @@ class DesignSurface:
             self._tri = (v[faces[:, 0]], v[faces[:, 1]], v[faces[:, 2]])
         return self._scene
 
-    def closest(self, pts: np.ndarray, chunk: int = 1_000_000):
+    def closest(self, pts: np.ndarray, chunk: int = 500_000):
         """Closest points on the design surface: the height field where it can answer
         exactly (`closest_heightfield`), the mesh (`closest_mesh`) for the rest.
 
         pts : (n, 3) float64 mm, design frame. Returns (signed distance (n,) mm, closest
         points (n, 3) mm, unit outward normals (n, 3)), the module's sign convention.
+        Chunks run on a thread per core (numpy and Open3D release the GIL); each chunk
+        writes its own rows, so the result does not depend on the threads.
         """
         n = len(pts)
         d = np.empty(n)
         cp = np.empty((n, 3))
         nr = np.empty((n, 3))
-        self.last_mesh_fraction = 0.0
-        n_mesh = 0
-        for a in range(0, n, chunk):
+        import threading
+
+        self.scene  # noqa: B018 -- build once, before the threads share it
+        lock = threading.Lock()
+
+        def run(a):
             P = pts[a:a + chunk]
             dd, cc, nn, ok = self.closest_heightfield(P)
             rest = np.flatnonzero(~ok)
             if len(rest):
-                dd[rest], cc[rest], nn[rest] = self.closest_mesh(P[rest])
-                n_mesh += len(rest)
+                with lock:  # Open3D queries use all cores themselves; one at a time
+                    dd[rest], cc[rest], nn[rest] = self.closest_mesh(P[rest])
             d[a:a + chunk], cp[a:a + chunk], nr[a:a + chunk] = dd, cc, nn
+            return len(rest)
+
+        starts = range(0, n, chunk)
+        if n > chunk:
+            import os
+            from concurrent.futures import ThreadPoolExecutor
+
+            with ThreadPoolExecutor(max_workers=min(os.cpu_count() or 1, 4)) as ex:
+                n_mesh = sum(ex.map(run, starts))
+        else:
+            n_mesh = sum(run(a) for a in starts)
         self.last_mesh_fraction = n_mesh / max(n, 1)
         return d, cp, nr
 
@@ -249,8 +266,6 @@ class DesignSurface:
         """Bilinear h and its exact gradient (dh/dx, dh/dy) at (x, y), and whether inside
         the grid. Scalar gathers from the flat grid: three times faster than 2-D fancy
         indexing of a stacked grid."""
-        if not hasattr(self, "_gz_flat"):
-            self._gz_flat = np.ascontiguousarray(self.gz).ravel()
         i, j, tx, ty, inside = self._cell(x, y)
         ny = len(self.gy)
         k = i * ny + j

@@ -1,17 +1,55 @@
-"""Report files of `compare`, written into a staging folder.
+"""Report files of `compare`, written into a staging folder (renamed into place at the end).
 
-- ``report.json``: the report dict (schema ``crossgauge.compare/1``; keys `registration`
-  {rmse_mm, inlier_fraction, sigma_mm, uncertainty_mm, transform_scan_to_design_mm, ...},
-  `stations` [{id, x_mm, void_area_mm2, void_max_mm, void_max_y_mm, grind_area_mm2,
-  grind_max_mm, grind_max_y_mm, rest_points_y_mm, rest_offset_mm, flangeways,
-  grind_passes, bands_mm, band_coverage}], `summary` {grind_volume_mm3,
-  missing_volume_mm3, reachable_by_grinding, unreachable_zones, within_tolerance,
-  exit_code, ...}, `height_difference` {x_mm, design_mm, scan_mm}).
-- ``stations.csv``: one row per station.
-- ``scan_deviation.ply``: cleaned points in the design frame (mm, double) with
-  ``scalar_signed_distance_mm`` (point-to-mesh) and ``scalar_dz_mm`` (vertical) (float).
-- ``deviation_map.png``, ``grinding_map.png``, ``height_difference.png``,
-  ``station_<id>.png``, and ``report.html`` with the PNGs embedded (base64).
+Sign convention everywhere: negative = material missing (below / inside the design),
+positive = material above the design (to grind). Lengths mm, areas mm^2, volumes mm^3,
+all in the design frame (x from TP along the main line, y lateral, z up, 0 at the
+running surface).
+
+``report.json`` (schema ``crossgauge.compare/1``; keys sorted, 2-space indent):
+
+- ``schema``, ``sign_convention``, ``measures`` (which distance is used where).
+- ``scan``: ``file``, ``points`` (read), ``units`` (how detected), ``scale_to_mm``,
+  ``cropped_points`` (kept), ``outliers_removed``. Profile sets: ``profiles``, ``kind``.
+- ``design``: ``name``, ``hash``, ``kind``.
+- ``registration``: ``rmse_mm`` (inlier RMSE of the point-to-surface distance),
+  ``inlier_fraction`` (points within 3 sigma, of those over the design's x range),
+  ``sigma_mm`` (robust residual scale), ``uncertainty_mm`` (1-sigma displacement
+  uncertainty of the fit at the worst corner of the footprint), ``points_used``,
+  ``method`` (winning coarse start, "init" or "landmarks"),
+  ``transform_scan_to_design_mm`` (4 x 4, row-major: design = T @ [scan_mm, 1]).
+- ``options``: the CompareOptions used (tolerances, cells).
+- ``stations`` (one per template, by x): ``id``, ``x_mm``, ``bands_mm`` (the template's
+  measuring bands, [y0, y1] pairs), ``band_coverage`` (0..1), ``void_area_mm2`` (area
+  between the template edge and a lower measured profile), ``void_max_mm`` (largest gap)
+  and ``void_max_y_mm`` (where; null if none), ``grind_area_mm2``, ``grind_max_mm``,
+  ``grind_max_y_mm`` (material above the edge), ``rest_offset_mm`` and
+  ``rest_points_y_mm`` (where a template lowered onto the profile would rest),
+  ``flangeways`` [{``design_width_mm``, ``width_mm``, ``design_depth_mm``, ``depth_mm``,
+  ``y_mm``}], ``grind_passes`` (passes of ``depth_per_pass_mm`` that bring the station to
+  within ``grind_min_mm`` of the design).
+- ``height_difference`` (the paper's Figure 8a): ``x_mm``, ``design_mm``, ``scan_mm``:
+  highest wing rail minus highest nose z at each map column; null for profile sets.
+- ``summary``: ``grind_volume_mm3``, ``missing_volume_mm3`` (null for profile sets),
+  ``grind_max_mm`` / ``grind_max_at_mm`` [x, y], ``missing_max_mm`` /
+  ``missing_max_at_mm``, ``covered_area_mm2``, ``reachable_by_grinding`` (no material
+  missing by more than ``reach_tol_mm``: the target can be reached by grinding alone),
+  ``unreachable_zones`` [{``x_from_mm``, ``x_to_mm``, ``missing_max_mm``, ``at_mm``}],
+  ``grind_passes_max``, ``within_tolerance`` (every station's void <= ``void_tol_mm`` and
+  material above <= ``grind_tol_mm``), ``exit_code`` (0 within tolerance, 1 outside).
+
+Other files:
+
+- ``stations.csv``: one row per station, columns `CSV_COLS`.
+- ``scan_deviation.ply``: the cleaned points in the design frame (binary little endian,
+  x y z double, mm) with float properties ``scalar_signed_distance_mm`` (point to design
+  surface) and ``scalar_dz_mm`` (vertical): CloudCompare and MeshLab show them as scalar
+  fields.
+- ``deviation_map.png`` (top view, dz in mm), ``grinding_map.png`` (depth to grind per
+  cell), ``height_difference.png`` (Figure 8a), ``station_<id>.png`` (profile against the
+  template edge), and ``report.html``: one self-contained page, the PNGs embedded as
+  base64, for a tablet on site.
+
+Same inputs, same bytes: PNGs carry no date, JSON keys are sorted.
 """
 
 from __future__ import annotations
@@ -32,6 +70,8 @@ CSV_COLS = ["id", "x_mm", "void_area_mm2", "void_max_mm", "void_max_y_mm", "grin
 
 
 def _png(fig) -> bytes:
+    """PNG bytes of a figure. Layouts use fixed margins: tight_layout measures every text
+    artist and took a third of the plotting time."""
     buf = io.BytesIO()
     # no date metadata: same report, same bytes
     fig.savefig(buf, format="png", dpi=110, metadata={"Software": None})
@@ -71,11 +111,11 @@ def write_report(stage, report, pts, dn, dz, maps, profiles, opt) -> None:
             kw = dict(vmin=-lim, vmax=lim) if lim else dict(vmin=0)
             im = ax.imshow(arr.T, origin="lower", aspect="auto", cmap=cmap,
                            extent=[maps.x[0], maps.x[-1], maps.y[0], maps.y[-1]], **kw)
-            fig.colorbar(im, ax=ax, label="mm")
+            fig.colorbar(im, ax=ax, label="mm", fraction=0.04, pad=0.01)
             ax.set_xlabel("x from TP (mm)")
             ax.set_ylabel("y (mm)")
             ax.set_title(title)
-            fig.tight_layout()
+            fig.subplots_adjust(left=0.07, right=0.99, bottom=0.16, top=0.9)
             data = _png(fig)
             atomic_write_bytes(stage / name, data)
             images.append((name, data))
@@ -87,7 +127,7 @@ def write_report(stage, report, pts, dn, dz, maps, profiles, opt) -> None:
         ax.set_xlabel("x from TP (mm)")
         ax.set_ylabel("wing rail - nose (mm)")
         ax.legend()
-        fig.tight_layout()
+        fig.subplots_adjust(left=0.1, right=0.98, bottom=0.17, top=0.95)
         data = _png(fig)
         atomic_write_bytes(stage / "height_difference.png", data)
         images.append(("height_difference.png", data))
@@ -104,7 +144,7 @@ def write_report(stage, report, pts, dn, dz, maps, profiles, opt) -> None:
         a2.axhline(0, color="k", lw=0.5)
         a2.set_ylabel("dz (mm)")
         a2.set_xlabel("y (mm)")
-        fig.tight_layout()
+        fig.subplots_adjust(left=0.1, right=0.98, bottom=0.11, top=0.93, hspace=0.12)
         name = f"station_{sid}.png"
         data = _png(fig)
         atomic_write_bytes(stage / name, data)
