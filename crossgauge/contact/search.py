@@ -804,40 +804,51 @@ class ContactSearch:
         R_hi = np.where(any_on, np.nanmax(np.where(on, R_all, -np.inf), axis=0), self.r0)
         drop_lo = R_lo[None, :] - np.sqrt(R_lo[None, :] ** 2 - xi2[:, None])  # (nk, ny), largest drop
         drop_hi = R_hi[None, :] - np.sqrt(R_hi[None, :] ** 2 - xi2[:, None])  # smallest drop
+        with np.errstate(invalid="ignore"):
+            sq0 = np.sqrt(R2 - xi2[k0])  # (m, ny), the wheel circle at ξ = 0
         parts = []
-        for ix, x_a in enumerate(xs):
-            rows = self._rows(x_a + self.xi)  # (nk, ny)
-            r_c = rows[k0]
-            with np.errstate(invalid="ignore"):
-                u = r_c[None, :] + np.sqrt(R2 - xi2[k0]) - self.r0  # ξ = 0
-            kst = np.full((m, ny), k0, dtype=np.int64)
+        SUB = 8  # x rows per numpy pass (keeps the (rows, nk, ny) arrays in cache)
+        for c0 in range(0, len(xs), SUB):
+            xc = xs[c0:c0 + SUB]
+            c = len(xc)
+            R3 = np.stack([self._rows(x_a + self.xi) for x_a in xc])  # (c, nk, ny)
+            r_c = R3[:, k0, :]
+            U = r_c[:, None, :] + sq0[None, :, :] - self.r0  # ξ = 0 everywhere, (c, m, ny)
+            KST = np.full((c, m, ny), k0, dtype=np.int64)
             if nk > 1:
                 # T(ξ) − T(0) = D − drop_R(ξ), D the rail's rise over its height at the
                 # axle; bounded by [D − drop_lo, D − drop_hi] for every y_w. A ξ whose
-                # upper bound is below the best lower bound of the column cannot win.
-                D = rows - r_c[None, :]
-                best_lo = np.max(D - drop_lo, axis=0)  # >= 0 (ξ = 0)
-                cand = (D - drop_hi) >= (best_lo[None, :] - 1e-9)
-                cand &= any_on[None, :]
-                cand[k0] &= best_lo <= 1e-9  # ξ = 0 can win only if nothing is surely better
-                multi = cand.sum(axis=0)
-                moved = (multi >= 1) & ~((multi == 1) & cand[k0])
-                cols = np.nonzero(moved)[0]
-                if len(cols):
-                    jp, kp = np.nonzero(cand[:, cols].T)  # sorted by column, then ξ
-                    jp = cols[jp]
-                    starts = np.r_[0, np.nonzero(np.diff(jp))[0] + 1]
-                    counts = np.diff(np.r_[starts, len(jp)])
+                # upper bound is below the best lower bound of the column cannot win;
+                # the best lower bound is >= 0 (ξ = 0), so a column whose upper bounds
+                # off ξ = 0 are all negative keeps ξ = 0 (most columns: one pass).
+                D = R3 - r_c[:, None, :]
+                G = D - drop_hi[None, :, :]
+                G[:, k0, :] = -np.inf
+                act = (G.max(axis=1) >= -1e-9) & any_on[None, :]
+                ci, jj = np.nonzero(act)
+                if len(ci):
+                    Dc = D[ci, :, jj]  # (na, nk)
+                    best_lo = np.max(Dc - drop_lo[:, jj].T, axis=1)
+                    cand = (Dc - drop_hi[:, jj].T) >= (best_lo[:, None] - 1e-9)
+                    cand[:, k0] &= best_lo <= 1e-9  # ξ = 0 wins only if nothing is surely better
+                    multi = cand.sum(axis=1)
+                    moved = (multi >= 1) & ~((multi == 1) & cand[:, k0])
+                    ci, jj, cand = ci[moved], jj[moved], cand[moved]
+                if len(ci):
+                    q, kp = np.nonzero(cand)  # by column, then ξ
+                    cq, jp = ci[q], jj[q]
+                    starts = np.r_[0, np.nonzero(np.diff(q))[0] + 1]
+                    counts = np.diff(np.r_[starts, len(q)])
                     with np.errstate(invalid="ignore"):
-                        Tp = rows[kp, jp][None, :] + np.sqrt(R2[:, jp] - xi2[kp][None, :])  # (m, npairs)
+                        Tp = R3[cq, kp, jp][None, :] + np.sqrt(R2[:, jp] - xi2[kp][None, :])  # (m, npairs)
                     Tp = np.where(np.isnan(Tp), -np.inf, Tp)
                     tmax = np.maximum.reduceat(Tp, starts, axis=1)
-                    pos = np.where(Tp == np.repeat(tmax, counts, axis=1), np.arange(len(jp))[None, :], len(jp))
+                    pos = np.where(Tp == np.repeat(tmax, counts, axis=1), np.arange(len(q))[None, :], len(q))
                     first = np.minimum.reduceat(pos, starts, axis=1)  # first (smallest ξ) of the maxima
-                    jc = jp[starts]
-                    u[:, jc] = tmax - self.r0
-                    kst[:, jc] = kp[np.minimum(first, len(jp) - 1)]
-            parts.append((np.where(on, u, -np.inf), kst))
+                    U[ci, :, jj] = (tmax - self.r0).T
+                    KST[ci, :, jj] = kp[np.minimum(first, len(q) - 1)].T
+            U = np.where(on[None, :, :], U, -np.inf)
+            parts.append((U.reshape(c * m, ny), KST.reshape(c * m, ny)))
         # the maxima of every cell of all rows at once (cell row r = ix * m + iy)
         U = np.concatenate([p[0] for p in parts])
         KS = np.concatenate([p[1] for p in parts])
