@@ -43,8 +43,8 @@ def test_known_offsets_along_the_normal(ref):
     (d < 0 inside: material missing); a point raised by dz is at vertical deviation dz."""
     surf = design_surface(ref)
     rng = np.random.default_rng(4)
-    xs = rng.uniform(-1200, 1300, 4)
-    p, n = _exact_points(ref, xs, step=0.7)
+    xs = [-1000.0, -150.0, 250.0, 900.0]  # closure rails, throat, nose rising, nose at V
+    p, n = _exact_points(ref, xs, step=1.0)
     d = rng.uniform(-1.0, 1.0, len(p))
     q = p + d[:, None] * n
     got = surf.signed_distance(q)

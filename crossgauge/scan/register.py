@@ -122,7 +122,7 @@ def _tukey(c):
 
 
 def register(points: np.ndarray, surf, *, init: np.ndarray | None = None,
-             landmarks: np.ndarray | None = None, max_points: int = 40_000,
+             landmarks: np.ndarray | None = None, max_points: int = 25_000,
              min_inlier_fraction: float = 0.5, max_rmse_mm: float = 0.15,
              max_uncertainty_mm: float = 0.03, seed: int = 0) -> Registration:
     """Align scan points (n, 3) float64 mm (scan frame) with the design `surf`.
