@@ -155,6 +155,20 @@ def test_profile_set_csv(ref, tmp_path):
         assert abs(s["void_max_mm"] - t["void_max_mm"]) < 0.05
     assert rep["summary"]["exit_code"] == 1  # 0.9 mm void at x = 400 > 0.5 mm
     assert (tmp_path / "p" / "report.json").is_file()
+    # between stations 200 mm apart the volume is the trapezoidal rule of the areas: the
+    # truth's missing volume (integrated on a 0.5 mm grid) to the rule's accuracy
+    e = truth["expected"]
+    assert abs(rep["summary"]["missing_volume_mm3"] / e["missing_volume_mm3"] - 1) < 0.3
+    # the templates manifest as the CLI passes it (the parsed manifest.json): same stations
+    from crossgauge.templates import build_plates, load_device
+    from crossgauge.templates.device import default_device_path
+
+    plates = build_plates(ref, load_device(default_device_path(ref.n)))
+    man = {"design": {"name": ref.name, "hash": ref.hash},
+           "templates": [{"id": pl.id, "x_mm": pl.x, "bands_mm": [list(b) for b in pl.edge.bands]}
+                         for pl in plates]}
+    rep2 = compare(folder, ref, tmp_path / "p2", templates_manifest=man, options=FAST)
+    assert rep2["stations"] == rep["stations"]
 
 
 def _write_ban(path: Path, header: list[str], y, z):

@@ -76,15 +76,23 @@ class CompareOptions:
 
 
 def _stations_from(crossing, templates_manifest):
-    """[(id, x, bands)] from a manifest, or from the crossing's default device."""
+    """[(id, x, bands)] from a manifest (its parsed dict, its manifest.json or its package
+    folder), or from the crossing's default device."""
     if templates_manifest is not None:
-        p = Path(templates_manifest)
-        if p.is_dir():
-            p = p / "manifest.json"
+        if isinstance(templates_manifest, dict):
+            p, man = Path("manifest.json"), templates_manifest
+        else:
+            p = Path(templates_manifest)
+            if p.is_dir():
+                p = p / "manifest.json"
+            try:
+                man = json.loads(p.read_text(encoding="utf-8"))
+            except (OSError, ValueError):
+                man = None
         try:
-            man = json.loads(p.read_text(encoding="utf-8"))
             ents = man["templates"]
-        except (OSError, ValueError, KeyError, TypeError):
+            [(e["id"], float(e["x_mm"]), e["bands_mm"]) for e in ents]
+        except (KeyError, TypeError, ValueError):
             raise CrossgaugeError(f"{p}: not a readable templates manifest.json: give the "
                                   "manifest of a make-templates folder") from None
         d = man.get("design", {})
@@ -241,6 +249,17 @@ def compare(scan_path, crossing, out_dir, templates_manifest=None, options=None,
     return report
 
 
+def _trapz(st_out, key) -> float:
+    """Integral along x (mm^3) of a station area (mm^2), trapezoidal rule."""
+    xs = np.array([s["x_mm"] for s in st_out], dtype=float)
+    a = np.array([s[key] or 0.0 for s in st_out], dtype=float)
+    if len(xs) < 2:
+        return 0.0
+    o = np.argsort(xs)
+    xs, a = xs[o], a[o]
+    return round(float(np.sum(0.5 * (a[1:] + a[:-1]) * np.diff(xs))), 2)
+
+
 def _compare_profiles(path, crossing, out_dir, stations, opt, force, say) -> dict:
     """A profile set: each profile is aligned in 2-D (y, z shift and tilt) to the design
     section at its station, trimmed, then measured like a scan station."""
@@ -327,7 +346,11 @@ def _compare_profiles(path, crossing, out_dir, stations, opt, force, say) -> dic
                          "method": "per-profile 2-D trimmed ICP (y, z, tilt)"},
         "options": {k: v for k, v in asdict(opt).items() if k not in ("init", "landmarks")},
         "stations": st_out, "height_difference": None,
-        "summary": {"grind_volume_mm3": None, "missing_volume_mm3": None,
+        # volumes between the stations: the station areas integrated along x by the
+        # trapezoidal rule (a profile set measures sections only; stations ~200 mm apart)
+        "volumes_from": "station areas, trapezoidal rule along x",
+        "summary": {"grind_volume_mm3": _trapz(st_out, "grind_area_mm2"),
+                    "missing_volume_mm3": _trapz(st_out, "void_area_mm2"),
                     "missing_max_mm": vmax, "reachable_by_grinding": vmax <= opt.reach_tol_mm,
                     "unreachable_zones": [], "within_tolerance": bool(within),
                     "exit_code": 0 if within else 1},
