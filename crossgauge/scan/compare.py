@@ -192,7 +192,7 @@ def compare(scan_path, crossing, out_dir, templates_manifest=None, options=None,
     st_out, profiles = [], []
     for sid, x, bands in stations:
         yb, zd, med = station_profile(pts, dz, x, crossing, slab_mm=opt.slab_mm, bin_mm=opt.bin_mm)
-        m = measure_station(yb, zd, med, bands, opt.bin_mm)
+        m = measure_station(yb, zd, med, bands, opt.bin_mm, opt.grind_min_mm)
         if m["band_coverage"] < opt.min_band_coverage:
             raise CoverageError(
                 f"the scan covers {100 * m['band_coverage']:.0f} % of template {sid}'s bands "
@@ -320,7 +320,7 @@ def _compare_profiles(path, crossing, out_dir, stations, opt, force, say) -> dic
         dz = r
         sid, bands = tmpl.get(round(float(x), 1), (name, [tuple(sec.y_range)]))
         yb, zd, med = station_profile(pts, dz, x, crossing, slab_mm=opt.slab_mm, bin_mm=opt.bin_mm)
-        m = measure_station(yb, zd, med, bands, opt.bin_mm)
+        m = measure_station(yb, zd, med, bands, opt.bin_mm, opt.grind_min_mm)
         if m["band_coverage"] < opt.min_band_coverage:
             raise CoverageError(
                 f"profile {name} covers {100 * m['band_coverage']:.0f} % of template {sid}'s "

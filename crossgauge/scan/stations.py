@@ -52,8 +52,12 @@ def station_profile(pts: np.ndarray, dz: np.ndarray, x_s: float, crossing, *,
     return yb, sec.height(yb), med
 
 
-def measure_station(yb, zd, med, bands, bin_mm: float) -> dict:
-    """Void, grinding target, rest points and flangeways at one station (mm, mm^2)."""
+def measure_station(yb, zd, med, bands, bin_mm: float, floor_mm: float = 0.0) -> dict:
+    """Void, grinding target, rest points and flangeways at one station (mm, mm^2).
+
+    floor_mm: gaps and heights up to this (the scanner's resolution, `grind_min_mm`) do
+    not add to the void and grinding areas, so that noise on an unworn section does not
+    read as area; the largest gap and height are reported as measured."""
     inb = np.zeros(len(yb), dtype=bool)
     for a, b in bands:
         inb |= (yb >= a) & (yb <= b)
@@ -72,10 +76,10 @@ def measure_station(yb, zd, med, bands, bin_mm: float) -> dict:
     top = np.nanmax(d)
     rest = yb[meas & (d >= top - 0.02)]
     res.update(
-        void_area_mm2=round(float(np.nansum(void) * bin_mm), 4),
+        void_area_mm2=round(float(np.nansum(np.where(void > floor_mm, void, 0.0)) * bin_mm), 4),
         void_max_mm=round(float(void[iv]), 4),
         void_max_y_mm=round(float(yb[iv]), 2) if void[iv] > 0 else None,
-        grind_area_mm2=round(float(np.nansum(grind) * bin_mm), 4),
+        grind_area_mm2=round(float(np.nansum(np.where(grind > floor_mm, grind, 0.0)) * bin_mm), 4),
         grind_max_mm=round(float(grind[ig]), 4),
         grind_max_y_mm=round(float(yb[ig]), 2) if grind[ig] > 0 else None,
         rest_offset_mm=round(float(top), 4),
