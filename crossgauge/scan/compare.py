@@ -41,7 +41,8 @@ class CompareOptions:
         tolerance (exit 1). grind_tol_mm [0.3]: largest material above the edge allowed.
     reach_tol_mm [0.1]: missing material below this is ignored for reachability.
     grind_min_mm [0.05]: map cells closer than this to the design count as at design.
-    depth_per_pass_mm [0.2]: grinding depth per pass for the plan.
+    depth_per_pass_mm [0.2]: grinding depth per pass for the plan; a station's passes
+        bring it to within grind_min_mm of the design.
     max_deviation_mm [10.0]: points farther from the design (normal distance) are
         outliers. outlier_gate_mm [0.8]: points this far from the median dz of their
         6 x 3 mm neighbourhood are outliers. map_dx_mm, map_dy_mm [2, 1]: map cells. max_slope [1.0]: running

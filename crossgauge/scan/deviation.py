@@ -11,11 +11,21 @@ Two measures, both in mm, design frame:
   interpolated bilinearly. Used for everything a template or a grinder sees: station
   profiles, voids, grinding depths, the maps and the volumes (a grinder removes material
   vertically, a template gap is read vertically).
-- ``normal``: the true signed point-to-mesh distance to the watertight design solid
-  (`crossing.solid()`), by Open3D's RaycastingScene on the mesh recentred to a local
-  origin in float64 before the float32 step (REFERENCE.md section 4). Used for the
-  registration, the cleaning (outlier gate) and the scalar written into the scan PLY;
-  it is what CloudCompare's C2M computes, and is tested against it.
+- ``normal``: the signed distance to the design surface, outward positive (what
+  CloudCompare's C2M computes against the design mesh, tested against it). Where the
+  height field can answer it exactly (a smooth part of the running surface, no face or
+  edge nearer than the point's own distance: `closest_heightfield`) it is the normal
+  projection onto the exact height field, at a few million points per second; elsewhere
+  (faces, edges, the nose tip, far points: about 7 % of a scan) the point-to-mesh
+  distance to the watertight design solid (`crossing.solid()`), by Open3D's
+  RaycastingScene on the mesh recentred to a local origin in float64 before the float32
+  step (REFERENCE.md section 4), then projected again in float64 onto the triangle found.
+  The two agree to the mesh's build tolerance (0.02 mm). Used for the registration, the
+  cleaning (outlier gate) and the scalar written into the scan PLY.
+
+The design's height grid is built vectorised from the parametric geometry (the rail
+head arcs and the nose B-spline, as `ParametricCrossing.exact_height`), with a node at
+the nose tip so that the step where the nose starts is not smeared over a cell.
 """
 
 from __future__ import annotations
