@@ -353,7 +353,11 @@ def _compare_profiles(path, crossing, out_dir, stations, opt, force, say) -> dic
         "summary": {"grind_volume_mm3": _trapz(st_out, "grind_area_mm2"),
                     "missing_volume_mm3": _trapz(st_out, "void_area_mm2"),
                     "missing_max_mm": vmax, "reachable_by_grinding": vmax <= opt.reach_tol_mm,
-                    "unreachable_zones": [], "within_tolerance": bool(within),
+                    "unreachable_zones": [
+                        {"x_from_mm": s["x_mm"], "x_to_mm": s["x_mm"],
+                         "missing_max_mm": s["void_max_mm"], "at_mm": [s["x_mm"], s["void_max_y_mm"]]}
+                        for s in st_out if (s["void_max_mm"] or 0) > opt.reach_tol_mm],
+                    "within_tolerance": bool(within),
                     "exit_code": 0 if within else 1},
     }
     from .report import write_report

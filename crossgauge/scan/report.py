@@ -157,6 +157,11 @@ def write_report(stage, report, pts, dn, dz, maps, profiles, opt) -> None:
     imgs = "".join(f'<h3>{html.escape(n)}</h3><img alt="{html.escape(n)}" style="max-width:100%" '
                    f'src="data:image/png;base64,{base64.b64encode(d).decode()}">' for n, d in images)
     reg = report["registration"]
+    # where grinding cannot reach the target: material is missing there (build up first)
+    zones = "".join(
+        f"<br>Not reachable from x = {z['x_from_mm']} to {z['x_to_mm']} mm: up to "
+        f"{z['missing_max_mm']} mm missing (deepest at x, y = {z.get('at_mm')} mm)"
+        for z in s.get("unreachable_zones") or [])
     page = f"""<!doctype html><html><head><meta charset="utf-8">
 <meta name="viewport" content="width=device-width, initial-scale=1">
 <title>crossgauge compare: {html.escape(report['design']['name'])}</title>
@@ -168,7 +173,7 @@ table{{border-collapse:collapse;font-size:90%}}.v{{font-size:150%;font-weight:bo
 <p>Sign: negative = material missing, positive = material above the design (to grind).</p>
 <p>Registration RMSE {reg['rmse_mm']} mm, inlier fraction {reg['inlier_fraction']}.
 Grind volume {s.get('grind_volume_mm3')} mm&sup3;, missing volume {s.get('missing_volume_mm3')} mm&sup3;.
-Reachable by grinding: {s['reachable_by_grinding']}.</p>
+Reachable by grinding: {s['reachable_by_grinding']}.{zones}</p>
 <table><tr>{''.join(f'<th>{c}</th>' for c in CSV_COLS)}</tr>{rows}</table>
 {imgs}</body></html>
 """
