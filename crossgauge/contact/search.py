@@ -666,20 +666,7 @@ class ContactSearch:
         if len(idx) == 0:
             return []
         top = u[idx].max()
-        idx = [int(j) for j in idx if u[j] >= top - DEPTH_MAX_MM]
-        merge_n = self.merge_mm / self.ds
-        changed = True
-        while changed and len(idx) > 1:
-            changed = False
-            for k in range(len(idx) - 1):
-                a, b = idx[k], idx[k + 1]
-                dip = u[a:b + 1].min()
-                if (b - a) < merge_n or min(u[a], u[b]) - dip < PROMINENCE_MM:
-                    drop = k + 1 if u[a] >= u[b] else k
-                    idx.pop(drop)
-                    changed = True
-                    break
-        return idx
+        return self._maxima_merge(u, [int(j) for j in idx if u[j] >= top - DEPTH_MAX_MM])
 
     def _patch(self, x_a, y_w, j, j_lo, u, T, kstar, S, R):
         ds, w = self.ds, self.wheel
@@ -777,13 +764,17 @@ class ContactSearch:
         fields. Patches of one cell are in increasing lateral order, as `search` gives
         them.
 
-        Speed: for a column y_j the maximum over ξ of z_rail(x_a + ξ, y_j) +
-        sqrt(R² − ξ²) can only be off ξ = 0 where the rail ahead or behind rises above
-        its height at the axle by at least R_max − sqrt(R_max² − ξ²) (R_max the largest
-        wheel radius; the drop of the wheel circle is smallest for the largest radius).
-        That test does not depend on y_w, so per axle x the few columns and the ξ range
-        that need the full search are found once; every other column takes ξ = 0. The
-        maxima are the same as the full search's (the excluded ξ are strictly lower).
+        Speed: in a column y_j, T(ξ) − T(0) = D(ξ) − drop_R(ξ) with D the rail's rise
+        at x_a + ξ over its height at the axle and drop_R(ξ) = R − sqrt(R² − ξ²) the
+        wheel circle's drop, which falls with R. Over all y_w the column meets radii in
+        [R_lo, R_hi], so D − drop_lo <= T(ξ) − T(0) <= D − drop_hi. A ξ whose upper
+        bound is below the column's best lower bound cannot be the maximum; these
+        bounds do not depend on y_w, so per axle x the few (column, ξ) pairs that need
+        the full evaluation for every y_w are found once, and every other column takes
+        ξ = 0 (which has T(0) >= all excluded ξ strictly). The maxima, their ξ index
+        (the first on ties, as argmax) and so the tables are those of the full search
+        (tests/test_contact_tables.py compares with `search_row`, which evaluates every
+        ξ).
         """
         w = self.wheel
         xs = np.atleast_1d(np.asarray(xs, dtype=float))

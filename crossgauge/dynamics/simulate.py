@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 import time
+from itertools import chain
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -163,10 +164,12 @@ def run_model(sc: Scenario, table, opp_table, irregularity=None, start_x_mm=None
                                     off["dz_cross"][0], off["dz_stock"][0])
     rec: list = []
     states, _ = rk4(rhs, state0, sc.dt, n, rec, progress=progress)
-    S = np.asarray(states)  # (T, 21)
     T = n + 1
     P = len(rec[0][0])
-    R = np.asarray([r[0] for r in rec], dtype=float).reshape(T, P, 15)
+    # flat iterators into numpy: several times faster than nested-list conversion
+    S = np.fromiter(chain.from_iterable(states), dtype=float, count=T * len(states[0])).reshape(T, -1)
+    R = np.fromiter(chain.from_iterable(chain.from_iterable(r[0] for r in rec)), dtype=float,
+                    count=T * P * 15).reshape(T, P, 15)
     if P < 3:  # analytic single-patch tables: pad to the three named columns
         pad = np.zeros((T, 3 - P, 15))
         R = np.concatenate([R[:, :P - 1], pad, R[:, P - 1:]], axis=1)
@@ -186,7 +189,7 @@ def run_model(sc: Scenario, table, opp_table, irregularity=None, start_x_mm=None
         s_wheel_mm=R[:, :, 12], in_contact=inc, hertz_valid=inc & (R[:, :, 14] >= 0.5),
         wheel_z_mm=S[:, 0] * 1e3, opposite_wheel_z_mm=S[:, 1] * 1e3, rail_z_mm=S[:, 4] * 1e3,
         sleeper_z_mm=S[:, 6] * 1e3, lateral_mm=S[:, 8] * 1e3, yaw_rad=S[:, 9],
-        spin_rad_s=S[:, 20], lateral_force_n=np.asarray([r[1] for r in rec]),
+        spin_rad_s=S[:, 20], lateral_force_n=np.fromiter((r[1] for r in rec), dtype=float, count=T),
         meta={"scenario": sc.name, "scenario_file": sc.source, "speed_kmh": sc.speed * 3.6,
               "dt_s": sc.dt, "n_steps": n, "start_x_mm": start, "end_x_mm": end,
               "creep_model": sc.creep_model, "friction": sc.mu,
