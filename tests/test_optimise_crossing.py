@@ -134,9 +134,10 @@ def test_opt2_nowhere_above_opt1_exact_sections():
                 worst_tip = min(worst_tip, float(dz[on_nose].min()))
             dz = dz[~on_nose]
         worst = min(worst, float(np.min(dz)))
-    # 1 um: the optimiser's feasibility tolerance (1e-3 on g, 0.1 mm per unit) is 0.1 um;
-    # a grinder works to ~0.1 mm
-    assert worst >= -1e-3, f"opt2 stands {-worst:.4f} mm above opt1 somewhere"
+    # 0.01 mm: opt2.toml's grinding tolerance (10 um, a tenth of the 0.1 mm to which
+    # profiles are checked; the PCHIP lifts the crown behind section IV by a few um), plus
+    # the optimiser's feasibility tolerance (1e-3 on g = 0.1 um)
+    assert worst >= -0.0101, f"opt2 stands {-worst:.4f} mm above opt1 somewhere"
     assert worst_tip > -0.5
     # and grinding really removes material somewhere (opt2 is not opt1)
     assert d1.variables != d2.variables
