@@ -26,9 +26,15 @@ $(VENV)/.installed: pyproject.toml $(VENV)/.system
 	$(BIN)/python -m pip install -q -e ".[test]"
 	@touch $@
 
+# The main job on the shipped data: the reference crossing's model and template package,
+# a wheel passage over it, and a worn sample scan compared with it (compare exits 1 when
+# the crossing is outside tolerance, as this worn one is: that is its answer, not a failure).
 demo: setup
 	$(BIN)/crossgauge model optimisation/ref.json -o out/ref/crossing.stl --force
 	$(BIN)/crossgauge make-templates optimisation/ref.json -o out/ref/templates --force
+	$(BIN)/crossgauge simulate optimisation/ref.json --wheel S1002 -o out/ref/simulate-S1002 --force
+	$(BIN)/crossgauge compare samples/scans/ref_worn.ply --design optimisation/ref.json \
+	  --templates out/ref/templates/manifest.json -o out/ref/compare-worn --force || [ $$? -eq 1 ]
 
 test: setup
 	$(BIN)/python -m pytest -q
