@@ -805,8 +805,12 @@ def optimise_problem(problem_path, output_json=None, workers=None, scheduler=Non
     plots.mkdir(parents=True, exist_ok=True)
     files.append(plot_convergence(res.history, plots / f"{out.stem}_convergence.png",
                                   f"{prob.name}: MAM convergence"))
-    pdesigns = [p for p in prob.plot_designs if Path(p).exists() and Path(p).resolve() != out.resolve()]
-    files.append(plot_profiles(pdesigns + [str(out)], plots / "profiles.png"))
+    # [plots] designs in their order (the optimum in its place, or last): the same figure
+    # whichever problem wrote it last
+    pdesigns = [p for p in prob.plot_designs if Path(p).exists() or Path(p).resolve() == out.resolve()]
+    if not any(Path(p).resolve() == out.resolve() for p in pdesigns):
+        pdesigns.append(str(out))
+    files.append(plot_profiles(pdesigns, plots / "profiles.png"))
     for w, v in prob.cases:
         tag = f"{w}@{v:g}"
         files.append(plot_s_w(ref["_results"][tag], best["_results"][tag],
