@@ -101,7 +101,11 @@ def crossing_tables(crossing, wheel, sc: Scenario, cache_dir=CACHE_DIR, progress
     r0 = sc.r0 * 1000.0
     wname = _wheel_name(wheel)
     cache = Path(cache_dir)
-    key_c = table_cache_key(crossing.hash, wname, xg, yg, r0, 2)
+    # slice-set tables changed meaning (frame from the set's gauge line, nose slot by the
+    # part at the gauge line): a version tag keeps older cached files from being reused;
+    # design keys are unchanged (their tables are identical), so caches stay valid
+    sliced = getattr(crossing, "kind", "") != "parametric"
+    key_c = table_cache_key(crossing.hash, wname, xg, yg, r0, 2, "slices/2" if sliced else "")
     key_p = table_cache_key("plain-54E1-1:40", wname, np.array([0.0]), yg, r0, 1)
     out = []
     for key, build in ((key_c, lambda: build_contact_table(crossing, wheel, xg, yg, r0=r0,
