@@ -24,6 +24,15 @@ peers at a time. Evaluations at an x already in the shipped history are served f
 (they still count). Nelder-Mead: exact L1 penalty with P = 10 (g is normalised, F0 ~ 1).
 ``--robustness DIR``: the full robustness table (ref, opt1, opt2; both wheels; irr_1 and
 irr_2) written by crossgauge.optimise.robustness into DIR.
+
+Measured 2026-12-16 on the 2-core machine under load from other jobs (load average 4-7),
+so wall times are not representative:
+  analytic problems (942 s, niced): Rosenbrock 1e-3: MAM 139/135/142, Nelder-Mead 109 (x3),
+  others not reached -> MAM 1.28x the best peer, NOT at most half; Rosenbrock 1e-2: MAM
+  not reached (Nelder-Mead 1 seed of 3); cantilever 1e-3: MAM -/342/286, no peer reached.
+  opt1 (``--only-opt1 --opt1 8``, 292 s): best known feasible F0 0.7246 (COBYLA), target
+  0.7319: MAM 27 (of its 30), COBYLA 8 (of 8), COBYQA, Nelder-Mead, SLSQP-FD not reached in
+  8 -> MAM NOT at most half of the best peer on opt1 either.
 """
 
 from __future__ import annotations
