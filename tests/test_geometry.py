@@ -177,3 +177,31 @@ def test_uk_slices_model_reproduces_the_measured_slices(testbank):
 
     v, f = mesh_arrays(c.solid())
     assert trimesh.Trimesh(v, f, process=False).is_watertight
+
+
+def test_a_design_ground_from_its_parent_stands_nowhere_above_it(ref_crossing):
+    """Grinding only removes steel. Lowering section III lifts the monotone (PCHIP) crown
+    between sections I and II (the end slope at II falls); with `ground_from` the crown is
+    the lower of both profiles, so the child lies at or below the parent everywhere."""
+    parent = ref_crossing.design
+    x1, x2, x3, x4 = parent.variables
+    child = parent.with_variables(x1 - 1.2, x2 - 0.2, x3, x4 - 0.5, name="child")
+    xs = np.arange(parent.x_extent[0], parent.x_extent[1], 5.0)
+    ys = np.arange(-110.0, 200.0, 0.5)
+    free = ParametricCrossing(child)
+    ground = ParametricCrossing(child.ground_from_design(parent))
+    # analytic check of the coupling: the unconstrained child's crown rises above the
+    # parent's between sections I and II
+    sx = parent.section_x
+    xi = np.linspace(sx[0], sx[1], 200)
+    assert np.max(free.nose_height(xi) - ref_crossing.nose_height(xi)) > 0.02
+    worst = -np.inf
+    for x in xs:
+        worst = max(worst, float(np.nanmax(ground.exact_height(x, ys) - ref_crossing.exact_height(x, ys))))
+    assert worst <= 1e-9
+    # where the new profile is lower it is the child's own (the section heights hold)
+    for i in (2, 3, 4):
+        assert ground.nose_height(sx[i]) == pytest.approx(child.nose.section_heights[i], abs=1e-9)
+    # the record survives a round trip and changes the hash
+    again = design_from_dict(json.loads(ground.design.to_json()), source="test")
+    assert again.nose.ground_from.hash == parent.hash and again.hash != child.hash

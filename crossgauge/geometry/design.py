@@ -30,6 +30,16 @@ class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
 
+class GroundFrom(_Strict):
+    """The design this one is ground from (its nose crown profile)."""
+
+    name: str = Field(description="name of the parent design (opt1)")
+    hash: str = Field(description="hash of the parent design file")
+    section_heights: tuple[float, float, float, float, float] = Field(
+        description="the parent's nose crown z (mm) at sections I..V"
+    )
+
+
 class Nose(_Strict):
     """The nose: heights of the five cross-sections and the shape of their B-spline."""
 
@@ -56,6 +66,15 @@ class Nose(_Strict):
         le=30.0,
         description="Depth (mm) below the crown where the B-spline meets the vertical side "
         "faces, at most half the local width; 13 mm matches a rail's gauge corner.",
+    )
+    ground_from: GroundFrom | None = Field(
+        default=None,
+        description="For a design reached by grinding another (opt2 from opt1): the parent's "
+        "section heights. The crown is then the lower of this design's profile and the "
+        "parent's, so no point stands above the parent: the crew leaves the parent's steel "
+        "where the new profile would need more (the monotone interpolation through the "
+        "sections couples neighbouring segments, so lowering section III would otherwise "
+        "lift the crown between sections I and II by up to 0.2 mm).",
     )
 
 
@@ -186,6 +205,13 @@ class Design(_Strict):
         h = self.nose.section_heights
         return (h[2], h[4], self.nose.p3_lateral, self.wing_rail.raise_mm)
 
+    def ground_from_design(self, parent: "Design") -> "Design":
+        """A copy that records `parent` as the design it is ground from (see Nose.ground_from)."""
+        data = self.to_dict()
+        data["nose"]["ground_from"] = {"name": parent.name, "hash": parent.hash,
+                                       "section_heights": list(parent.nose.section_heights)}
+        return design_from_dict(data, source="ground_from_design")
+
     def with_variables(self, x1: float, x2: float, x3: float, x4: float, name: str | None = None):
         """A copy with the design variables replaced (validated)."""
         h = list(self.nose.section_heights)
@@ -199,7 +225,10 @@ class Design(_Strict):
         return design_from_dict(data, source="with_variables")
 
     def to_dict(self) -> dict:
-        return self.model_dump(by_alias=True, mode="json")
+        data = self.model_dump(by_alias=True, mode="json")
+        if data["nose"].get("ground_from") is None:  # absent, not null: hashes of older files stay
+            data["nose"].pop("ground_from", None)
+        return data
 
     def to_json(self) -> str:
         """Canonical JSON text (sorted keys, fixed float format): same design, same bytes."""

@@ -57,6 +57,8 @@ class ParametricCrossing:
         self.x_extent = design.x_extent
         sx = np.array(design.section_x)
         self._height = PchipInterpolator(sx, np.array(design.nose.section_heights))
+        g = design.nose.ground_from
+        self._parent_height = PchipInterpolator(sx, np.array(g.section_heights)) if g else None
         self._sx = sx
 
     @cached_property
@@ -82,9 +84,12 @@ class ParametricCrossing:
         return (np.asarray(x, dtype=float) - self.design.x_theoretical) / self.n
 
     def nose_height(self, x) -> np.ndarray:
-        """Nose crown z (mm) at x (mm): PCHIP through the sections, constant beyond V."""
+        """Nose crown z (mm) at x (mm): PCHIP through the sections, constant beyond V;
+        for a design ground from a parent, never above the parent's crown."""
         x = np.clip(np.asarray(x, dtype=float), self._sx[0], self._sx[-1])
-        return self._height(x)
+        if self._parent_height is None:
+            return self._height(x)
+        return np.minimum(self._height(x), self._parent_height(x))
 
     @property
     def x_tip(self) -> float:
