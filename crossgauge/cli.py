@@ -103,8 +103,8 @@ def make_templates_cmd(
     out = output or Path("templates") / crossing.name
     check_output_dir(out, force)
     inputs = {
-        "design": {"path": str(design), "sha256": sha256_file(design)},
-        "device": {"path": str(device_path), "sha256": sha256_file(device_path)},
+        "design": {"path": _shown(design), "sha256": sha256_file(design)},
+        "device": {"path": _shown(device_path), "sha256": sha256_file(device_path)},
     }
     manifest = make_templates(crossing, dev, out, inputs=inputs, force=force, kerf=kerf,
                               r12=r12, progress=_progress())
@@ -377,6 +377,15 @@ def robustness_cmd(
         table.add_row(r["design"], r["wheel"], r["irregularity"], f"{r['max_pressure_mpa']:.0f}",
                       f"{r['max_pressure_x_mm']:.0f}", {True: "yes", False: "NO"}.get(r.get("in_band"), "-"))
     Console().print(table)
+
+
+def _shown(path: Path) -> str:
+    """A path as the manifest records it: relative to the working folder when inside it,
+    so a package made in a checkout does not carry the machine's folder names."""
+    try:
+        return Path(path).resolve().relative_to(Path.cwd().resolve()).as_posix()
+    except ValueError:
+        return str(path)
 
 
 def _bar(label: str):
