@@ -107,6 +107,30 @@ class ContactTableError(CrossgaugeError):
     """A contact table file is missing, unreadable or of another format version."""
 
 
+def cached_table(cache_dir, key: str, build) -> "ContactTable":
+    """The table `key` from the .npz cache in `cache_dir`, or `build()` it and store it
+    (written to a per-process temporary and renamed, so parallel workers never read half a
+    file). A damaged file is rebuilt; a read-only cache only costs the rebuild next time."""
+    import os
+    from pathlib import Path
+
+    f = Path(cache_dir) / f"{key}.npz"
+    if f.exists():
+        try:
+            return ContactTable.load(f)
+        except Exception:
+            pass
+    tab = build()
+    try:
+        f.parent.mkdir(parents=True, exist_ok=True)
+        tmp = f.with_name(f".{key}.{os.getpid()}.tmp.npz")
+        tab.save(tmp)
+        tmp.replace(f)
+    except OSError:
+        pass
+    return tab
+
+
 def table_cache_key(crossing_hash: str, wheel_name: str, x_grid, y_grid, r0: float,
                     max_patches: int, extra: str = "") -> str:
     """16 hex digits identifying a table: crossing hash + wheel + grids + r0 + slots."""

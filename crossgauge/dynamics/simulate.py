@@ -86,7 +86,7 @@ def crossing_tables(crossing, wheel, sc: Scenario, cache_dir=CACHE_DIR, progress
     span 125 m (the UK benchmark does) of which a passage needs a few metres. A design's
     extent is the crossing itself (a few metres) and is always kept whole, so its table
     (and cache key) does not depend on the run."""
-    from crossgauge.contact.tables import (ContactTable, build_contact_table, plain_rail_table,
+    from crossgauge.contact.tables import (build_contact_table, cached_table, plain_rail_table,
                                            table_cache_key)
 
     x0, x1 = crossing.x_extent
@@ -107,27 +107,9 @@ def crossing_tables(crossing, wheel, sc: Scenario, cache_dir=CACHE_DIR, progress
     sliced = getattr(crossing, "kind", "") != "parametric"
     key_c = table_cache_key(crossing.hash, wname, xg, yg, r0, 2, "slices/2" if sliced else "")
     key_p = table_cache_key("plain-54E1-1:40", wname, np.array([0.0]), yg, r0, 1)
-    out = []
-    for key, build in ((key_c, lambda: build_contact_table(crossing, wheel, xg, yg, r0=r0,
-                                                           progress=progress)),
-                       (key_p, lambda: plain_rail_table("54E1", wheel, y_grid=yg, r0=r0))):
-        f = cache / f"{key}.npz"
-        if f.exists():
-            try:
-                out.append(ContactTable.load(f))
-                continue
-            except Exception:
-                pass  # damaged cache file: rebuild it below
-        tab = build()
-        try:
-            cache.mkdir(parents=True, exist_ok=True)
-            tmp = f.with_suffix(".tmp.npz")
-            tab.save(tmp)
-            tmp.replace(f)
-        except OSError:
-            pass  # a read-only cache only costs the rebuild next time
-        out.append(tab)
-    return out[0], out[1]
+    return (cached_table(cache, key_c, lambda: build_contact_table(crossing, wheel, xg, yg, r0=r0,
+                                                                   progress=progress)),
+            cached_table(cache, key_p, lambda: plain_rail_table("54E1", wheel, y_grid=yg, r0=r0)))
 
 
 #: mm, the crossing table reaches this far beyond the run (the contact lies up to

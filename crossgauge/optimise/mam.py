@@ -51,7 +51,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from crossgauge.errors import CrossgaugeError
-from crossgauge.optimise.approximation import FORMS, Approximation, fit_response, positive_map
+from crossgauge.optimise.approximation import FORMS, fit_response, positive_map
 from crossgauge.optimise.executors import SerialExecutor
 
 __all__ = ["MAMOptions", "MAMResult", "minimize_mam"]
