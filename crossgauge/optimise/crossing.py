@@ -31,9 +31,9 @@ Geometric, per design:
 * ``slope_II_III``, ``slope_III_IV``: slope / max_slope <= 1 (bounded slopes).
 * ``grind`` (opt2): the running surface nowhere above the parent design's (opt1) on a
   dense (x, y) grid over the grinding zone: g = 1 + (max(z - z_parent) - tol)/0.1 mm.
-  The zone: the wing rails from the start of their bend, the nose from
-  ``[grindability] nose_from_mm`` (opt2: section II, 150 mm; module opt2.toml says why);
-  the whole-surface figures are reported beside it. ``cap_at_parent``: the upper side
+  The zone: the wing rails from the start of their bend and the nose (optionally from
+  ``[grindability] nose_from_mm``); candidates are recorded as ground from the parent
+  (``candidate_design``, opt2.toml says why). ``cap_at_parent``: the upper side
   limits of x1/x2/x4 become the parent's values (a grinder only lowers them).
 
 A DesignError from the design validation (e.g. a falling nose) makes the evaluation fail
@@ -47,10 +47,9 @@ import hashlib
 import io
 import json
 import math
-import os
 import time
 import tomllib
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -128,7 +127,7 @@ def geometry_hash(crossing) -> str:
 def design_tables(crossing, wheel: str, grid: TableGrid, r0_mm: float, cache_dir=None):
     """(crossing table, plain stock-rail table) of `wheel` on `crossing` over `grid`,
     cached as .npz (same cache and key scheme as crossgauge.dynamics.crossing_tables)."""
-    from crossgauge.contact.tables import (ContactTable, build_contact_table, plain_rail_table,
+    from crossgauge.contact.tables import (build_contact_table, cached_table, plain_rail_table,
                                            table_cache_key)
     from crossgauge.dynamics.simulate import CACHE_DIR
 
@@ -136,26 +135,8 @@ def design_tables(crossing, wheel: str, grid: TableGrid, r0_mm: float, cache_dir
     xg, yg = grid.x_grid(crossing.x_extent), grid.y_grid()
     key_c = table_cache_key(geometry_hash(crossing), wheel, xg, yg, r0_mm, 2)
     key_p = table_cache_key("plain-54E1-1:40", wheel, np.array([0.0]), yg, r0_mm, 1)
-    out = []
-    for key, build in ((key_c, lambda: build_contact_table(crossing, wheel, xg, yg, r0=r0_mm)),
-                       (key_p, lambda: plain_rail_table("54E1", wheel, y_grid=yg, r0=r0_mm))):
-        f = cache / f"{key}.npz"
-        if f.exists():
-            try:
-                out.append(ContactTable.load(f))
-                continue
-            except Exception:
-                pass  # damaged cache file: rebuild
-        tab = build()
-        try:
-            cache.mkdir(parents=True, exist_ok=True)
-            tmp = f.with_name(f".{key}.{os.getpid()}.tmp.npz")
-            tab.save(tmp)
-            tmp.replace(f)
-        except OSError:
-            pass
-        out.append(tab)
-    return out[0], out[1]
+    return (cached_table(cache, key_c, lambda: build_contact_table(crossing, wheel, xg, yg, r0=r0_mm)),
+            cached_table(cache, key_p, lambda: plain_rail_table("54E1", wheel, y_grid=yg, r0=r0_mm)))
 
 
 # --------------------------------------------------------------------------- problem
@@ -586,6 +567,17 @@ def evaluate_design(problem: CrossingProblem, design, reference: dict | None = N
 _MEMO: dict = {}  # per process: (problem hash, x) -> evaluation (fun and constraints share it)
 
 
+def candidate_design(problem: CrossingProblem, start, x):
+    """The design at variables x; for a problem ground from a parent (opt2), recorded as
+    ground from it, so its crown never stands above the parent's (Nose.ground_from)."""
+    from crossgauge.geometry import load_design
+
+    design = start.with_variables(*[float(v) for v in x], name="candidate")
+    if problem.grind_parent:
+        design = design.ground_from_design(load_design(problem.grind_parent))
+    return design
+
+
 class CrossingObjective:
     """Picklable objective + constraints of a crossing problem for `minimize_mam`:
     ``obj(x) -> F0``, ``obj.constraints(x) -> g``. One simulation set per x per process
@@ -606,7 +598,7 @@ class CrossingObjective:
             if len(_MEMO) > 64:
                 _MEMO.clear()
             try:
-                design = self.start.with_variables(*[float(v) for v in x], name="candidate")
+                design = candidate_design(self.problem, self.start, x)
             except DesignError as e:
                 raise CrossgaugeError(f"design rejected by validation: {e}") from None
             _MEMO[k] = evaluate_design(self.problem, design, self.reference)
@@ -783,9 +775,9 @@ def optimise_problem(problem_path, output_json=None, workers=None, scheduler=Non
     if not math.isfinite(res.fun):
         raise CrossgaugeError(f"{prob.name}: no successful evaluation ({res.message}); see {hist}")
     say(f"{prob.name}: {res.message}; re-simulating the optimum")
-    best = evaluate_design(prob, start.with_variables(*res.x, name="candidate"), ref, keep_results=True)
+    best = evaluate_design(prob, candidate_design(prob, start, res.x), ref, keep_results=True)
     x = [float(v) for v in res.x]
-    data = start.with_variables(*x).to_dict()
+    data = candidate_design(prob, start, x).to_dict()
     data["name"] = prob.name
     data["description"] = (f"{prob.name}: MAM optimum of {Path(prob.source).name} from {start.name} "
                            f"(fatigue band {prob.band[0]:g}-{prob.band[1]:g} mm from TP).")
