@@ -111,35 +111,24 @@ def test_no_forbidden_contact(evaluated, name):
 def test_opt2_nowhere_above_opt1_exact_sections():
     """Exact heights (B-spline root per y, analytic wing-rail arcs) on x offset 3.7 mm
     from the optimiser's 10 mm grid and y every 0.7 mm across the whole section: opt2 is
-    nowhere above opt1 on the wing rails (from the start of their bend) and on the nose
-    from section II (150 mm). Between sections I and II (0-150 mm) the PCHIP nose profile
-    may stand a little above opt1 when section III is lowered (opt2.toml says why): there
-    any excess must lie where no wheel and no grinder reaches, >= 5 mm below the wing-rail
-    top, and stay below 0.5 mm."""
+    nowhere above opt1, wing rails from the start of their bend and the whole nose, and
+    opt2 records opt1 (by hash) as the design it is ground from."""
     from crossgauge.geometry import ParametricCrossing, load_design
 
     d1, d2 = load_design(OPT / "opt1.json"), load_design(OPT / "opt2.json")
+    assert d2.nose.ground_from is not None and d2.nose.ground_from.hash == d1.hash
     c1, c2 = ParametricCrossing(d1), ParametricCrossing(d2)
     xs = np.arange(-1225.0 + 3.7, d1.x_extent[1], 37.0)
-    worst, worst_tip = math.inf, math.inf
+    worst = math.inf
     for x in xs:
         g_minus, g_plus = (float(v) for v in c1.wing_gauge_y(x))
         ys = np.arange(g_minus - 75.0, g_plus + 75.0, 0.7)
         dz = c1.exact_height(x, ys) - c2.exact_height(x, ys)
-        on_nose = (ys >= 0.0) & (ys <= float(c1.nose_width(x))) if c1.has_nose(x) else np.zeros(ys.size, bool)
-        if x < 150.0 and on_nose.any():
-            above = dz[on_nose] < -1e-9
-            if above.any():
-                z_top = float(c1.wing_raise(x))
-                assert np.all(c2.exact_height(x, ys[on_nose][above]) <= z_top - 5.0), x
-                worst_tip = min(worst_tip, float(dz[on_nose].min()))
-            dz = dz[~on_nose]
-        worst = min(worst, float(np.min(dz)))
+        worst = min(worst, float(np.nanmin(dz)))
     # 0.01 mm: opt2.toml's grinding tolerance (10 um, a tenth of the 0.1 mm to which
-    # profiles are checked; the PCHIP lifts the crown behind section IV by a few um), plus
-    # the optimiser's feasibility tolerance (1e-3 on g = 0.1 um)
+    # profiles are checked; P3 reshapes the crown sideways by micrometres), plus the
+    # optimiser's feasibility tolerance (1e-3 on g = 0.1 um)
     assert worst >= -0.0101, f"opt2 stands {-worst:.4f} mm above opt1 somewhere"
-    assert worst_tip > -0.5
     # and grinding really removes material somewhere (opt2 is not opt1)
     assert d1.variables != d2.variables
 

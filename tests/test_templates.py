@@ -224,3 +224,19 @@ def test_uk_slices_give_a_template_package(testbank, tmp_path):
         for a, b in t["bands_mm"]:
             y = np.linspace(a + 1e-3, b - 1e-3, max(int((b - a) / 0.1), 3))
             assert np.abs(_edge_z(poly, y, (a, b)) - c.section(t["x_mm"]).height(y)).max() <= 0.01
+
+
+@pytest.mark.parametrize("name", ["opt1", "opt2"])
+def test_shipped_template_packages_belong_to_the_shipped_designs(name):
+    """templates/<name>/ is the package of optimisation/<name>.json as it is now: the
+    manifest names the design file's hash, and every file it lists has that SHA-256."""
+    import hashlib
+
+    pkg = REPO / "templates" / name
+    manifest = json.loads((pkg / "manifest.json").read_text())
+    design = REPO / "optimisation" / f"{name}.json"
+    assert manifest["inputs"]["design"]["sha256"] == hashlib.sha256(design.read_bytes()).hexdigest()
+    assert manifest["sha256"], "the manifest lists its files with their SHA-256"
+    for path, digest in manifest["sha256"].items():
+        assert hashlib.sha256((pkg / path).read_bytes()).hexdigest() == digest, path
+    assert set(manifest["sha256"]) == {p.name for p in pkg.iterdir()} - {"manifest.json"}
