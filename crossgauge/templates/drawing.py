@@ -19,7 +19,8 @@ def _title(ax, text: str, size: float) -> None:
 
 def _plan(ax, crossing, device, plates):
     x0, x1 = device.bar_x_range
-    xs = np.linspace(max(x0, crossing.x_extent[0]), min(x1, crossing.x_extent[1]), 160)
+    # 60 stations: the edges are straight or gently curved lines at the scale of the sheet
+    xs = np.linspace(max(x0, crossing.x_extent[0]), min(x1, crossing.x_extent[1]), 60)
     # Running edges from the sections themselves: where the surface is within 14 mm of
     # its highest point (the gauge-line level), each rising and falling edge.
     edges = []
@@ -30,7 +31,7 @@ def _plan(ax, crossing, device, plates):
         d = np.diff(top.astype(int))
         edges.append(np.concatenate([y[1:][d == 1], y[:-1][d == -1]]))
     px = np.concatenate([np.full(len(ys), x) for x, ys in zip(xs, edges)])
-    ax.plot(px, np.concatenate(edges), ".", ms=1.0, color="0.3", label="running edges")
+    ax.plot(px, np.concatenate(edges), ".", ms=1.5, color="0.3", label="running edges")
     ax.fill_between([x0, x1], device.bar_y_mm - device.bar_thickness_mm / 2,
                     device.bar_y_mm + device.bar_thickness_mm / 2, color="tab:blue", alpha=0.5,
                     label=f"bar {device.bar_length_mm:.0f} x {device.bar_height_mm:.0f} x "
