@@ -18,9 +18,13 @@ from .errors import CrossgaugeError
 app = typer.Typer(
     add_completion=False,
     no_args_is_help=True,
+    # plain click help: the rich help formatter alone costs ~0.15 s of start-up
+    rich_markup_mode=None,
     help="crossgauge: railway turnout crossings, from design to measuring templates.\n\n"
     "Example: crossgauge make-templates optimisation/ref.json -o out/ref-templates",
-    context_settings={"help_option_names": ["-h", "--help"]},
+    # 100 columns: command summaries and one-line examples stay whole (copy-paste)
+    context_settings={"help_option_names": ["-h", "--help"], "terminal_width": 100,
+                      "max_content_width": 100},
 )
 
 
@@ -436,13 +440,19 @@ def main() -> None:
     except (typer.Exit, SystemExit) as ex:  # --help, --version
         code = getattr(ex, "exit_code", getattr(ex, "code", 0))
         sys.exit(code or 0)
-    except Exception as err:  # click usage errors carry their own exit code
-        import click
-
-        if isinstance(err, click.ClickException):
-            err.show()
+    except Exception as err:
+        # Usage errors (missing argument, bad number, unknown command). Recognised by their
+        # interface, not their class: typer 0.29 ships its own copy of click, older typer
+        # raises click's own classes.
+        if type(err).__name__ == "NoArgsIsHelpError":  # bare `crossgauge`: the help itself
+            typer.echo(err.format_message())
             sys.exit(2)
-        if isinstance(err, click.exceptions.Abort):
+        if callable(getattr(err, "format_message", None)) and hasattr(err, "exit_code"):
+            ctx = getattr(err, "ctx", None)
+            where = f" (see: {ctx.command_path} --help)" if ctx is not None else ""
+            typer.echo(f"crossgauge: error: {err.format_message()}{where}", err=True)
+            sys.exit(2)
+        if type(err).__name__ == "Abort":  # Ctrl-C at a prompt
             sys.exit(130)
         raise
 

@@ -117,3 +117,13 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, args, names):
     msg = _one_line_error(r)
     assert names in msg, msg
     assert sorted(p.name for p in tmp_path.iterdir()) == before
+
+
+@pytest.mark.parametrize("args, names", [
+    (["simulate"], "Missing argument"),
+    (["simulate", REF, "--speed", "fast"], "--speed"),
+    (["frobnicate"], "frobnicate"),
+])
+def test_usage_errors_are_one_line_exit_2(args, names):
+    msg = _one_line_error(run(*args))
+    assert names in msg and "--help" in msg, msg
