@@ -202,6 +202,7 @@ def _write_problem(tmp_path, edit=None, text=None):
     ([("dy_mm = 0.5", "dy_mm = 0.0")], "grid"),
     ([('start_design = ' + json.dumps(str(OPT / "ref.json")), 'start_design = "missing.json"')], "start_design"),
     ([("[weights]", "[weights\n")], "TOML"),
+    ([("margin_mm = 10.0", "margin_mm = 10.0\npeak_margin = 0.9")], "peak_margin"),
 ])
 def test_problem_file_errors_are_one_line(tmp_path, edit, words):
     from crossgauge.optimise.crossing import load_problem
@@ -294,3 +295,14 @@ def test_resume_does_not_repeat_evaluations(tmp_path, monkeypatch):
     assert s2["x"] == s_full["x"] and s2["objective"] == s_full["objective"]
     assert hist.read_bytes() == (tmp_path / "a" / "opt.history.jsonl").read_bytes()
     assert (tmp_path / "b" / "opt.json").read_bytes() == (tmp_path / "a" / "opt.json").read_bytes()
+
+
+def test_peak_margin_adds_one_constraint_per_case(tmp_path):
+    from crossgauge.optimise.crossing import constraint_names, load_problem
+
+    plain = load_problem(_write_problem(tmp_path))
+    p = _write_problem(tmp_path, [("margin_mm = 10.0", "margin_mm = 10.0\npeak_margin = 0.05")])
+    prob = load_problem(p)
+    extra = [n for n in constraint_names(prob) if n not in constraint_names(plain)]
+    assert prob.peak_margin == 0.05 and plain.peak_margin is None
+    assert extra == [f"{w}@140:peak_outside" for w in ("S1002", "HIT-standin")]

@@ -25,6 +25,13 @@ speed):
 * ``area_a``: no nose contact in area A: g = 1 + (a_to - x_first_nose_contact)/100 mm.
 * ``area_c``: no wing-rail contact in area C: g = 1 + (x_last_wing_contact - c_from)/100 mm.
 * ``danger``: max contact angle / danger angle (60 deg, crossgauge.damage) <= 1.
+* ``peak_outside`` (optional, with ``[band] peak_margin`` m): the highest nose pressure
+  outside the band <= (1 - m) x the maximum nose pressure, so that the fatigue zone does
+  not jump out of the band under a track irregularity. Measured: with m = 0.05 opt1
+  becomes robust (F0 0.749; S1002 3221 MPa at 387 mm, HIT-standin 3650 MPa at 357 mm,
+  every other peak >= 7 % lower) but with a lower wing-rail raise (2.1 mm), which opt2
+  may not exceed: opt2 then cannot reach its 450-650 mm band by grinding (best 426/443
+  mm). The shipped problems leave it off.
 Geometric, per design:
 * ``rise_II_III``, ``rise_III_IV``, ``rise_IV_V``: the nose rises (monotone; the design
   validation would reject a fall): g = 1 - slope/0.001 + ... i.e. g = 1 + (s_min - s)/0.01.
@@ -154,6 +161,7 @@ class CrossingProblem:
     weights: dict
     band: tuple
     band_margin_mm: float
+    peak_margin: float | None
     area_a_to_mm: float
     area_c_from_mm: float
     danger_angle_deg: float
@@ -275,7 +283,7 @@ def load_problem(path) -> CrossingProblem:
     if not sum(wts.values()) > 0:
         _err(src, "[weights] must not all be 0")
     band = d.get("band", {})
-    _keys(band, {"from_mm", "to_mm", "margin_mm"}, src, "band")
+    _keys(band, {"from_mm", "to_mm", "margin_mm", "peak_margin"}, src, "band")
     b0, b1 = _num(band, "from_mm", src, "band"), _num(band, "to_mm", src, "band")
     bm = _num(band, "margin_mm", src, "band", default=0.0, lo=0.0)
     if not b0 + 2 * bm < b1:
@@ -341,6 +349,7 @@ def load_problem(path) -> CrossingProblem:
         name=name, source=str(p.resolve()), start_design=start, reference_design=ref, output=output,
         wheels=tuple(wheels), speeds_kmh=tuple(float(v) for v in speeds), weights=wts,
         band=(b0, b1), band_margin_mm=bm,
+        peak_margin=(_num(band, "peak_margin", src, "band", lo=0.0, hi=0.5) if "peak_margin" in band else None),
         area_a_to_mm=_num(areas, "a_nose_to_mm", src, "areas", default=250.0, lo=0.0),
         area_c_from_mm=_num(areas, "c_wing_from_mm", src, "areas", default=650.0, lo=0.0),
         danger_angle_deg=_num(areas, "danger_angle_deg", src, "areas", default=60.0, lo=1.0, hi=89.0),
@@ -391,6 +400,8 @@ def constraint_names(problem: CrossingProblem) -> list:
     for w, v in problem.cases:
         tag = f"{w}@{v:g}"
         names += [f"{tag}:{c}" for c in ("band_lo", "band_hi", "nose_is_max", "area_a", "area_c", "danger")]
+        if problem.peak_margin is not None:
+            names.append(f"{tag}:peak_outside")
     names += ["rise_II_III", "rise_III_IV", "rise_IV_V", "slope_II_III", "slope_III_IV"]
     if problem.grind_parent:
         names.append("grind")
@@ -473,6 +484,12 @@ def _case_metrics(result, problem, s_ref=None, w_ref=None) -> dict:
     out = d.to_dict()
     out["first_nose_contact_x_mm"] = round(float(nose_x.min()), 6) if nose_x.size else None
     out["last_wing_contact_x_mm"] = round(float(wing_x.max()), 6) if wing_x.size else None
+    # the highest nose pressure where the wheel meets the nose outside the fatigue band:
+    # a second peak close to the first lets an irregularity move the maximum out of it
+    if problem.peak_margin is not None:
+        s_nose = np.where(on[:, 1], result.pressure_mpa[sel][:, 1], 0.0)
+        outside = (xc[:, 1] < problem.band[0]) | (xc[:, 1] > problem.band[1])
+        out["max_nose_pressure_outside_band_mpa"] = round(float(s_nose[outside].max(initial=0.0)), 6)
     out["lateral_min_mm"] = round(float(result.lateral_mm.min()), 6)
     out["lateral_max_mm"] = round(float(result.lateral_mm.max()), 6)
     return out
@@ -543,6 +560,9 @@ def evaluate_design(problem: CrossingProblem, design, reference: dict | None = N
               1.0 + (problem.area_a_to_mm - (fn if fn is not None else 1e9)) / 100.0,
               1.0 + ((lw if lw is not None else -1e9) - problem.area_c_from_mm) / 100.0,
               m["max_contact_angle_deg"] / problem.danger_angle_deg]
+        if problem.peak_margin is not None:
+            g.append(m["max_nose_pressure_outside_band_mpa"]
+                     / ((1.0 - problem.peak_margin) * max(m["max_nose_pressure_mpa"], 1e-9)))
     g += _geometric_g(problem, design)
     out = {"design": design.name, "x": list(design.variables), "objective": f,
            "wear_ratio": wear, "cases": cases}
