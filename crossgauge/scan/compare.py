@@ -192,21 +192,13 @@ def compare(scan_path, crossing, out_dir, templates_manifest=None, options=None,
     say("stations")
     st_out, profiles = [], []
     for sid, x, bands in stations:
-        yb, zd, med = station_profile(pts, dz, x, crossing, slab_mm=opt.slab_mm, bin_mm=opt.bin_mm)
-        m = measure_station(yb, zd, med, bands, opt.bin_mm, opt.grind_min_mm)
-        if m["band_coverage"] < opt.min_band_coverage:
-            raise CoverageError(
-                f"the scan covers {100 * m['band_coverage']:.0f} % of template {sid}'s bands "
-                f"at x = {x:.0f} mm (need {100 * opt.min_band_coverage:.0f} %): scan the "
-                "whole crossing from before the first to past the last template")
-        gm = m["grind_max_mm"] or 0.0
-        m = {"id": sid, "x_mm": round(x, 3), **m,
-             "grind_passes": plan_passes(gm, opt.depth_per_pass_mm, opt.grind_min_mm)}
+        m, prof = _measure(pts, dz, sid, x, bands, crossing, opt,
+                           "the scan covers", "scan the whole crossing from before the first "
+                           "to past the last template")
         st_out.append(m)
-        profiles.append((sid, x, yb, zd, med, bands))
+        profiles.append(prof)
     zones = unreachable_zones(maps, opt.reach_tol_mm)
-    within = all((s["void_max_mm"] or 0) <= opt.void_tol_mm and
-                 (s["grind_max_mm"] or 0) <= opt.grind_tol_mm for s in st_out)
+    within = _within_tolerance(st_out, opt)
     report = {
         "schema": REPORT_SCHEMA,
         "sign_convention": "negative: material missing (below the design); positive: "
@@ -248,6 +240,25 @@ def compare(scan_path, crossing, out_dir, templates_manifest=None, options=None,
     with staged_dir(Path(out_dir), force) as stage:
         write_report(stage, report, pts, dn, dz, maps, profiles, opt)
     return report
+
+
+def _measure(pts, dz, sid, x, bands, crossing, opt, who: str, fix: str):
+    """One template station: its report entry and its profile for the plots. Raises a
+    CoverageError (`who` covers too little; `fix` says how to mend it)."""
+    yb, zd, med = station_profile(pts, dz, x, crossing, slab_mm=opt.slab_mm, bin_mm=opt.bin_mm)
+    m = measure_station(yb, zd, med, bands, opt.bin_mm, opt.grind_min_mm)
+    if m["band_coverage"] < opt.min_band_coverage:
+        raise CoverageError(
+            f"{who} {100 * m['band_coverage']:.0f} % of template {sid}'s bands at x = {x:.0f} mm "
+            f"(need {100 * opt.min_band_coverage:.0f} %): {fix}")
+    passes = plan_passes(m["grind_max_mm"] or 0.0, opt.depth_per_pass_mm, opt.grind_min_mm)
+    entry = {"id": sid, "x_mm": round(float(x), 3), **m, "grind_passes": passes}
+    return entry, (sid, x, yb, zd, med, bands)
+
+
+def _within_tolerance(st_out, opt) -> bool:
+    return all((s["void_max_mm"] or 0) <= opt.void_tol_mm and
+               (s["grind_max_mm"] or 0) <= opt.grind_tol_mm for s in st_out)
 
 
 def _trapz(st_out, key) -> float:
@@ -320,24 +331,16 @@ def _compare_profiles(path, crossing, out_dir, stations, opt, force, say) -> dic
         pts = np.column_stack([np.full(len(p), x), p])
         dz = r
         sid, bands = tmpl.get(round(float(x), 1), (name, [tuple(sec.y_range)]))
-        yb, zd, med = station_profile(pts, dz, x, crossing, slab_mm=opt.slab_mm, bin_mm=opt.bin_mm)
-        m = measure_station(yb, zd, med, bands, opt.bin_mm, opt.grind_min_mm)
-        if m["band_coverage"] < opt.min_band_coverage:
-            raise CoverageError(
-                f"profile {name} covers {100 * m['band_coverage']:.0f} % of template {sid}'s "
-                f"bands at x = {x:.0f} mm (need {100 * opt.min_band_coverage:.0f} %): measure "
-                "the whole section, wing rail to wing rail, at each station")
-        gm = m["grind_max_mm"] or 0.0
-        st_out.append({"id": sid, "x_mm": round(float(x), 3), **m, "grind_passes": plan_passes(
-            gm, opt.depth_per_pass_mm, opt.grind_min_mm)})
-        profiles.append((sid, x, yb, zd, med, bands))
+        m, prof = _measure(pts, dz, sid, x, bands, crossing, opt, f"profile {name} covers",
+                           "measure the whole section, wing rail to wing rail, at each station")
+        st_out.append(m)
+        profiles.append(prof)
     if worst_frac < opt.min_inlier_fraction:
         from .register import HELP, RegistrationError
 
         raise RegistrationError(f"profile registration not trustworthy (inlier fraction "
                                 f"{worst_frac:.2f}): {HELP}")
-    within = all((s["void_max_mm"] or 0) <= opt.void_tol_mm and
-                 (s["grind_max_mm"] or 0) <= opt.grind_tol_mm for s in st_out)
+    within = _within_tolerance(st_out, opt)
     vmax = max((s["void_max_mm"] or 0) for s in st_out)
     report = {
         "schema": REPORT_SCHEMA, "sign_convention": "negative: material missing; positive: above",
