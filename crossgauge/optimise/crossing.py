@@ -57,6 +57,7 @@ import math
 import time
 import tomllib
 from dataclasses import dataclass, replace
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -524,7 +525,7 @@ def evaluate_design(problem: CrossingProblem, design, reference: dict | None = N
     constraints (g, names), per-case metrics, wear ratio and (opt2) grindability.
     reference: the output of this function for the reference design (None: this design
     is the reference: ratios 1, KS with its own peaks)."""
-    from crossgauge.geometry import ParametricCrossing, load_design
+    from crossgauge.geometry import ParametricCrossing
 
     sc = _scenario(problem)
     cr = ParametricCrossing(design)
@@ -567,11 +568,11 @@ def evaluate_design(problem: CrossingProblem, design, reference: dict | None = N
     out = {"design": design.name, "x": list(design.variables), "objective": f,
            "wear_ratio": wear, "cases": cases}
     if problem.grind_parent:
-        gr = grindability(design, load_design(problem.grind_parent), problem.grind_dx_mm, problem.grind_dy_mm,
+        gr = grindability(design, _parent_design(problem.grind_parent), problem.grind_dx_mm, problem.grind_dy_mm,
                           problem.grind_nose_from_mm)
         g.append(1.0 + (-gr["min_clearance_mm"] - problem.grind_tol_mm) / 0.1)  # per 0.1 mm above
         if problem.grind_nose_from_mm is not None:  # reported, not constrained (module docstring)
-            full = grindability(design, load_design(problem.grind_parent), problem.grind_dx_mm,
+            full = grindability(design, _parent_design(problem.grind_parent), problem.grind_dx_mm,
                                 problem.grind_dy_mm)
             gr["whole_surface_min_clearance_mm"] = full["min_clearance_mm"]
             gr["whole_surface_max_above_mm"] = full["max_above_mm"]
@@ -587,14 +588,20 @@ def evaluate_design(problem: CrossingProblem, design, reference: dict | None = N
 _MEMO: dict = {}  # per process: (problem hash, x) -> evaluation (fun and constraints share it)
 
 
+@lru_cache(maxsize=4)
+def _parent_design(path: str):
+    """The grinding parent (opt1), read once per process, not at every evaluation."""
+    from crossgauge.geometry import load_design
+
+    return load_design(path)
+
+
 def candidate_design(problem: CrossingProblem, start, x):
     """The design at variables x; for a problem ground from a parent (opt2), recorded as
     ground from it, so its crown never stands above the parent's (Nose.ground_from)."""
-    from crossgauge.geometry import load_design
-
     design = start.with_variables(*[float(v) for v in x], name="candidate")
     if problem.grind_parent:
-        design = design.ground_from_design(load_design(problem.grind_parent))
+        design = design.ground_from_design(_parent_design(problem.grind_parent))
     return design
 
 
