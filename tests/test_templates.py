@@ -27,16 +27,22 @@ def _edge_z(poly, y, band):
     return np.array([shape.intersection(LineString([(yi, -200), (yi, 500)])).bounds[1] for yi in y])
 
 
-def test_working_edge_within_0_01_mm_of_the_exact_section(ref_package, ref_crossing):
-    out, manifest = ref_package
+def _assert_edges_follow_the_design(out, manifest, crossing):
+    """Every plate DXF's working edge within 0.01 mm of the exact section over its bands."""
     for t in manifest["templates"]:
         _, poly = _cut_polyline(out / t["files"]["dxf"])
         for a, b in t["bands_mm"]:
             # Densely, between the DXF vertices too; the band ends are vertical steps.
             y = np.linspace(a + 1e-3, b - 1e-3, max(int((b - a) / 0.05), 3))
             z_dxf = _edge_z(poly, y, (a, b))
-            z_exact = ref_crossing.exact_height(t["x_mm"], y)
+            z_exact = crossing.exact_height(t["x_mm"], y)
             assert np.abs(z_dxf - z_exact).max() <= 0.01, (t["id"], a, b)
+
+
+def test_working_edge_within_0_01_mm_of_the_exact_section(ref_package, ref_crossing):
+    out, manifest = ref_package
+    _assert_edges_follow_the_design(out, manifest, ref_crossing)
+    for t in manifest["templates"]:
         # The measured band covers the running tops of both wing rails, and the nose
         # where it exists (TP at x = 0).
         assert len(t["bands_mm"]) == (3 if t["x_mm"] >= 0 else 2)
@@ -229,8 +235,11 @@ def test_uk_slices_give_a_template_package(testbank, tmp_path):
 @pytest.mark.parametrize("name", ["opt1", "opt2"])
 def test_shipped_template_packages_belong_to_the_shipped_designs(name):
     """templates/<name>/ is the package of optimisation/<name>.json as it is now: the
-    manifest names the design file's hash, and every file it lists has that SHA-256."""
+    manifest names the design file's hash, every file it lists has that SHA-256, and the
+    plates' working edges follow that design's exact sections within 0.01 mm."""
     import hashlib
+
+    from crossgauge.geometry import load_crossing
 
     pkg = REPO / "templates" / name
     manifest = json.loads((pkg / "manifest.json").read_text())
@@ -240,3 +249,4 @@ def test_shipped_template_packages_belong_to_the_shipped_designs(name):
     for path, digest in manifest["sha256"].items():
         assert hashlib.sha256((pkg / path).read_bytes()).hexdigest() == digest, path
     assert set(manifest["sha256"]) == {p.name for p in pkg.iterdir()} - {"manifest.json"}
+    _assert_edges_follow_the_design(pkg, manifest, load_crossing(design))
