@@ -17,7 +17,9 @@ before/after comparison of a change is only meaningful back to back.
 """
 
 import os
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -44,11 +46,36 @@ def best_of(fn, reps):
     return best, out
 
 
+_FIRST_RUN = """
+import time
+from crossgauge.dynamics import load_scenario, run_model
+from crossgauge.dynamics.model import dipped_joint_table
+t0 = time.perf_counter()
+run_model(load_scenario(), dipped_joint_table(0.0), dipped_joint_table(0.0), start_x_mm=-100.0, end_x_mm=0.0)
+print(time.perf_counter() - t0)
+"""
+
+
+def first_run_s(cold: bool) -> float:
+    """Seconds of the first passage in a new process: numba compiles the time loop
+    (cold: an empty cache directory) or loads its cached machine code."""
+    env = dict(os.environ)
+    with tempfile.TemporaryDirectory() as d:
+        if cold:
+            env["NUMBA_CACHE_DIR"] = d
+        out = subprocess.run([sys.executable, "-c", _FIRST_RUN], env=env, check=True,
+                             capture_output=True, text=True).stdout
+    return float(out.split()[-1])
+
+
 def main():
     sc = load_scenario()
     c = load_crossing(REPO / "optimisation" / "ref.json")
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} "
           "(shared with other jobs: timings are under that load)")
+    print(f"compiled time loop (numba), first passage of a process: {first_run_s(True):.2f} s "
+          f"with an empty cache (compiles, once per checkout), {first_run_s(False):.2f} s with "
+          "the cache (loads)")
     build_contact_table(c, "S1002", [0.0, 5.0], [0.0])  # imports and caches
     per_eval = 0.0
     rows = []

@@ -170,10 +170,7 @@ def test_reference_crossing_s1002_140():
     assert 89000.0 < s.max_normal_force_n < 500000.0
 
 
-def test_fast_rhs_equals_generic_loop():
-    """The interpreter-tuned Kalker/SHE right-hand side (model._make_rhs_fast) gives the
-    derivatives and recorded signals of the generic per-patch loop, for random states
-    across the crossing (wing rail, two-point contact, nose), with irregularities."""
+def _ref_model_with_irregularities(x):
     from crossgauge.contact.tables import build_contact_table, plain_rail_table
     from crossgauge.dynamics.model import Model, PreparedTable
     from crossgauge.geometry import load_crossing
@@ -184,21 +181,67 @@ def test_fast_rhs_equals_generic_loop():
     yg = np.arange(-3.0, 3.01, 1.0)
     pc = PreparedTable(build_contact_table(c, "S1002", xg, yg), sc.e_modulus, sc.poisson)
     pp = PreparedTable(plain_rail_table("54E1", "S1002", y_grid=yg), sc.e_modulus, sc.poisson)
-    m = Model(sc, pc, pp)
     rng = np.random.default_rng(1)
-    x = np.linspace(-250.0, 850.0, 2001)
     irr = [rng.normal(0, 0.5, x.size) for _ in range(2)] + [rng.normal(0, 1e-3, x.size) for _ in range(2)]
     irr += [rng.normal(0, 0.2, x.size) for _ in range(2)]
-    fast = m.make_rhs(x, *irr)
-    gen = m.make_rhs(x, *irr, generic=True)
+    return Model(sc, pc, pp), irr, rng
+
+
+def test_compiled_rhs_equals_generic_loop():
+    """The compiled Kalker/SHE right-hand side (kernel.rhs) gives the derivatives and
+    recorded signals of the generic per-patch loop in the interpreter, for random states
+    across the crossing (wing rail, two-point contact, nose), with irregularities."""
+    from crossgauge.dynamics.kernel import N_REC, rhs
+
+    x = np.linspace(-250.0, 850.0, 2001)
+    m, irr, rng = _ref_model_with_irregularities(x)
+    kin = m.compiled_inputs(x, *irr)
+    gen = m.make_rhs(x, *irr)
     seen = np.zeros(3, dtype=int)
     for k in rng.integers(0, x.size, 60):
         s0 = m.static_state(float(x[k]))
-        s = list(np.asarray(s0) + rng.normal(0, 1, 21) * np.r_[[5e-6] * 8, 2e-4, 1e-3, [0.02] * 8, 0.02, 0.02, 0.5])
-        ra, rb = [], []
-        da, db = fast(int(k), s, ra), gen(int(k), s, rb)
+        s = np.asarray(s0) + rng.normal(0, 1, 21) * np.r_[[5e-6] * 8, 2e-4, 1e-3, [0.02] * 8, 0.02, 0.02, 0.5]
+        da, rec = np.zeros(21), np.zeros((3, N_REC))
+        f_lat = rhs(int(k), s, *kin, da, rec)
+        rb = []
+        db = gen(int(k), list(s), rb)
         np.testing.assert_allclose(da, db, rtol=1e-11, atol=1e-9)
-        np.testing.assert_allclose(np.asarray(ra[0][0]), np.asarray(rb[0][0]), rtol=1e-11, atol=1e-9)
-        assert ra[0][1] == pytest.approx(rb[0][1], rel=1e-11, abs=1e-9)
-        seen += [r[0] > 0 for r in ra[0][0]]
+        np.testing.assert_allclose(rec, np.asarray(rb[0][0]), rtol=1e-11, atol=1e-9)
+        assert f_lat == pytest.approx(rb[0][1], rel=1e-11, abs=1e-9)
+        seen += [r[0] > 0 for r in rec]
     assert seen.min() >= 5, seen  # wing rail, nose and stock rail each in contact
+
+
+def test_compiled_passage_equals_generic_rk4():
+    """A whole compiled passage (kernel.integrate) over the wheel transfer, with
+    irregularities, follows the interpreter's RK4 with the generic right-hand side."""
+    from crossgauge.dynamics.integrate import rk4
+
+    n = 600  # steps of dt: ~0.47 m at 140 km/h, from the wing rail onto the nose
+    m, _, _ = _ref_model_with_irregularities(np.zeros(1))
+    x = 150.0 + 1000.0 * m.sc.speed * m.sc.dt * 0.5 * np.arange(2 * n + 1)
+    rng = np.random.default_rng(2)
+    smooth = lambda amp: amp * np.sin(x / 97.0 + rng.uniform(0, 6))  # noqa: E731
+    off = {"dy_cross": smooth(0.3), "dy_stock": smooth(0.3), "dy_cross_dx": smooth(3e-3),
+           "dy_stock_dx": smooth(3e-3), "dz_cross": smooth(0.2), "dz_stock": smooth(0.2)}
+    s0 = m.static_state(float(x[0]))
+    S, R, F = m.run(x, off, s0, n)
+    rec = []
+    states, _ = rk4(m.make_rhs(x, *off.values()), s0, m.sc.dt, n, rec)
+    np.testing.assert_allclose(S, np.asarray(states), rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(R, np.asarray([r[0] for r in rec]), rtol=1e-9, atol=1e-6)
+    np.testing.assert_allclose(F, [r[1] for r in rec], rtol=1e-9, atol=1e-6)
+    assert (R[:, 1, 0] > 0).any() and (R[:, 0, 0] > 0).any()  # wing rail and nose both carry
+
+
+def test_fastsim_creep_model_runs_generic_loop_same_vertical_impact():
+    """creep_model = "fastsim" runs the interpreter's generic loop (FASTSIM per patch and
+    stage). On a flat-topped rail (contact angle 0) the creep forces have no vertical
+    component, so the dipped-joint impact force must be the compiled Kalker/SHE run's."""
+    sc = _jenkins_scenario()
+    runs = [run_model(sc.with_(creep_model=m), dipped_joint_table(0.003), dipped_joint_table(0.0),
+                      start_x_mm=-1500.0, end_x_mm=400.0) for m in ("kalker_she", "fastsim")]
+    n_k, n_f = (r.normal_force_n[:, 0] for r in runs)
+    assert n_k.max() > 1.3 * sc.wheel_load  # the joint's impact is in the window
+    np.testing.assert_allclose(n_f, n_k, rtol=1e-9, atol=1e-6)
+    assert runs[1].meta["creep_model"] == "fastsim"

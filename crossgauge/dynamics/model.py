@@ -242,13 +242,13 @@ class Model:
         self.opp = opp
         self.sides = (_Side(cross, 1.0, sc.crossing), _Side(opp, -1.0, sc.plain))
 
-    def make_rhs(self, x_stage, dyc, dys, dyc_dx, dys_dx, dzc, dzs, generic=False):
+    def make_rhs(self, x_stage, dyc, dys, dyc_dx, dys_dx, dzc, dzs):
         """The right-hand side f(k, s, rec) for stage positions x_stage (mm, array over
         stage index k = 2n, 2n+1, 2n+2 for t_n, t_n + dt/2, t_n + dt) and the rail
         irregularities at those positions (mm; dy_dx dimensionless). If rec is a list,
         the step's signals are appended to it. Returns ds/dt as a list of 21 floats.
-        generic : use the plain per-patch loop (always for creep_model "fastsim"), the
-        reference the faster Kalker/SHE version is tested against."""
+        The plain per-patch loop in the interpreter: used for creep_model "fastsim" and
+        the reference the compiled Kalker/SHE loop (kernel.py) is tested against."""
         sc = self.sc
         V = sc.speed
         g = GRAVITY
@@ -276,8 +276,6 @@ class Model:
         dys_dx = np.asarray(dys_dx, float).tolist()
         dzc = (np.asarray(dzc, float) / 1000.0).tolist()
         dzs = (np.asarray(dzs, float) / 1000.0).tolist()
-        if not use_fastsim and not generic:
-            return self._make_rhs_fast(ix_c, tx_c, dyc, dys, dyc_dx, dys_dx, dzc, dzs)
         cross_lookup = self.cross.lookup
         opp_lookup = self.opp.lookup
         Pc, Po = self.cross.P, self.opp.P
@@ -383,186 +381,60 @@ class Model:
 
         return rhs
 
-    def _make_rhs_fast(self, ix_c, tx_c, dyc, dys, dyc_dx, dys_dx, dzc, dzs):
-        """`make_rhs` for the Kalker + SHE creep model, written for the interpreter.
+    def compiled_inputs(self, x_stage, dyc, dys, dyc_dx, dys_dx, dzc, dzs):
+        """The arguments of `kernel.rhs` / `kernel.integrate` after the stage index:
+        (prm, c_cells, c_y, ix, tx, o_cells, o_y, irr, Pc, Po), for stage positions
+        x_stage (mm) and the rail irregularities there (as make_rhs)."""
+        from crossgauge.dynamics.kernel import pack_params
 
-        Same equations in the same order as the generic right-hand side (results agree
-        to rounding, tests/test_dynamics.py); faster because the table lookups, 60 % of
-        the generic call, leave numpy: the x weight of every stage is known before the
-        run, so for blocks of stages the crossing table is interpolated in x at the two
-        y nodes the wheelset sits between (one numpy operation per block and y cell,
-        then plain lists), the opposite wheel's plain-rail table is uniform in x, and
-        in the time loop only the fields a patch needs are interpolated in y (a patch
-        out of contact needs two). Constants are locals; the derivative list is built
-        once.
-        """
-        sc = self.sc
-        V = sc.speed
-        g = GRAVITY
-        mw, mb = sc.m_wheel, sc.m_sprung
-        k1z, c1z = sc.k1z, sc.c1z
-        k1y2, c1y2 = 2.0 * sc.k1y, 2.0 * sc.c1y
-        kyaw = sc.k_yaw
-        mws = 2.0 * mw
-        iz, iy = sc.i_yaw, sc.i_spin
-        l0 = sc.l0
-        mu = sc.mu
-        G = sc.shear_modulus
-        lateral = sc.lateral
-        Pc, Po = self.cross.P, self.opp.P
-        # crossing wheel: x-interpolated node rows per (block of stages, y cell)
-        c_cells = self.cross.cells
-        c_y = self.cross.y_list
-        c_ylo, c_yhi, c_n2 = c_y[0], c_y[-1], len(c_y) - 2
-        ix_arr = np.asarray(ix_c, dtype=np.int64)
-        tx_arr = np.asarray(tx_c, dtype=float)
-        BLK = 512
-        blocks = {}
+        ix, tx = self.cross.x_weights(np.asarray(x_stage, dtype=float))
+        irr = np.ascontiguousarray(np.vstack([
+            np.asarray(dyc, float), np.asarray(dys, float), np.asarray(dyc_dx, float),
+            np.asarray(dys_dx, float), np.asarray(dzc, float) / 1000.0,
+            np.asarray(dzs, float) / 1000.0]))
+        return (pack_params(self.sc, GRAVITY), self.cross.cells, self.cross.y_grid,
+                ix.astype(np.int64), np.asarray(tx, float), self.opp.cells, self.opp.y_grid,
+                irr, self.cross.P, self.opp.P)
 
-        def rows_at(k, j):
-            kb = k // BLK
-            key = (kb, j)
-            blk = blocks.get(key)
-            if blk is None:
-                sl = slice(kb * BLK, kb * BLK + BLK)
-                ci = c_cells[ix_arr[sl], j]  # (n, 4, PK)
-                t = tx_arr[sl][:, None]
-                A = ((1.0 - t) * ci[:, 0] + t * ci[:, 1]).tolist()
-                B = ((1.0 - t) * ci[:, 2] + t * ci[:, 3]).tolist()
-                blk = blocks[key] = (A, B)
-            o = k - kb * BLK
-            return blk[0][o], blk[1][o]
+    def run(self, x_stage, offsets, state0, n_steps: int, progress=None):
+        """Integrate n_steps RK4 steps of the scenario's dt from state0 over the stage
+        positions x_stage (mm; 2 n_steps + 1) with rail offsets (the dict of
+        `irregularities.rail_offsets`). Returns (states (n+1, 21), signals
+        (n+1, P, 15), lateral force (n+1,) N), P = crossing patches + 1.
+        The Kalker + SHE model runs compiled (crossgauge.dynamics.kernel); FASTSIM runs
+        the generic right-hand side in the interpreter."""
+        from itertools import chain
 
-        # opposite wheel: its table is used at x cell 0, weight 0 (uniform stock rail)
-        o_rows = self.opp.cells[0, :, 0, :].tolist() + [self.opp.cells[0, -1, 2, :].tolist()]
-        o_y = self.opp.y_list
-        o_ylo, o_yhi, o_n2 = o_y[0], o_y[-1], len(o_y) - 2
-        nmwg, nmbg = -mw * g, -mb * g
-        tracks = []
-        for t in (sc.crossing, sc.plain):
-            sm = t.sleeper_mass
-            tracks.append((sm > 0.0, t.pad_k, t.pad_c, t.rail_mass, -t.rail_mass * g, sm,
-                           -sm * g if sm > 0.0 else 0.0, t.ballast_k, t.ballast_c))
-        sqrt, sin, cos = math.sqrt, math.sin, math.cos
-        third = 1.0 / 3.0
-        _z, _g, _r, _ch, _a1, _b1, _c11, _c22, _c23, _pres = _Z, _G, _R, _CH, _A1, _B1, _C11, _C22, _C23, _PRES
-        _val, _xc, _yr, _sw, _zmm = _VAL, _XC, _YR, _SW, _ZMM
-        K = _K
-        # per patch, the positions of its fields in a packed row (no index arithmetic
-        # in the loop)
-        fields = (_z, _pres, _g, _ch, _a1, _b1, _r, _c11, _c22, _c23, _zmm, _yr, _xc, _sw, _val)
-        offs = lambda P: tuple(tuple(p * K + f for f in fields) for p in range(P))  # noqa: E731
-        wheels = ((1.0, offs(Pc), l0), (-1.0, offs(Po), -l0))
+        o = offsets
+        args = (x_stage, o["dy_cross"], o["dy_stock"], o["dy_cross_dx"], o["dy_stock_dx"],
+                o["dz_cross"], o["dz_stock"])
+        T = n_steps + 1
+        if self.sc.creep_model == "fastsim":
+            from crossgauge.dynamics.integrate import rk4
 
-        def rhs(k, s, rec=None):
-            (zw0, zw1, zb0, zb1, zr0, zr1, zs0, zs1, y, psi,
-             vw0, vw1, vb0, vb1, vr0, vr1, vs0, vs1, vy, vpsi, om) = s
-            y_mm = 1000.0 * y
-            row = [] if rec is not None else None
-            F_lat = M_yaw = T_spin = 0.0
-            Fvs = [0.0, 0.0]
-            for w in (0, 1):
-                sigma, P, lw = wheels[w]
-                if w == 0:
-                    yq = y_mm - dyc[k]
-                    if yq <= c_ylo:
-                        j, ty = 0, 0.0
-                    elif yq >= c_yhi:
-                        j, ty = c_n2, 1.0
-                    else:
-                        j = bisect_right(c_y, yq) - 1
-                        ty = (yq - c_y[j]) / (c_y[j + 1] - c_y[j])
-                    A, B = rows_at(k, j)
-                    base = dzc[k] + zr0 - zw0
-                    vrel = vy - V * dyc_dx[k]
-                else:
-                    yq = -(y_mm - dys[k])
-                    if yq <= o_ylo:
-                        j, ty = 0, 0.0
-                    elif yq >= o_yhi:
-                        j, ty = o_n2, 1.0
-                    else:
-                        j = bisect_right(o_y, yq) - 1
-                        ty = (yq - o_y[j]) / (o_y[j + 1] - o_y[j])
-                    A, B = o_rows[j], o_rows[j + 1]
-                    base = dzs[k] + zr1 - zw1
-                    vrel = vy - V * dys_dx[k]
-                w0 = 1.0 - ty
-                Fv = 0.0
-                for (oz, op, og, och, oa, ob, orr, o11, o22, o23, ozm, oyr, oxc, osw, ova) in P:
-                    pen = w0 * A[oz] + ty * B[oz] + base
-                    pres = w0 * A[op] + ty * B[op]
-                    if pen <= 0.0 or pres <= 0.0:
-                        if row is not None:
-                            row.append((0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-                                        w0 * A[og] + ty * B[og],
-                                        w0 * A[ozm] + ty * B[ozm],
-                                        w0 * A[oyr] + ty * B[oyr],
-                                        w0 * A[oxc] + ty * B[oxc],
-                                        w0 * A[osw] + ty * B[osw], pres,
-                                        w0 * A[ova] + ty * B[ova]))
-                        continue
-                    gam = w0 * A[og] + ty * B[og]
-                    nz = cos(gam)
-                    ny_ = -sigma * sin(gam)
-                    d = pen * nz
-                    N = (w0 * A[och] + ty * B[och]) * d * sqrt(d)
-                    cr = N ** third
-                    a = (w0 * A[oa] + ty * B[oa]) * cr
-                    b = (w0 * A[ob] + ty * B[ob]) * cr
-                    r = w0 * A[orr] + ty * B[orr]
-                    xi = (V - om * r - lw * vpsi) / V
-                    eta = vrel / (V * nz) - psi * nz
-                    phi = (om * ny_ + vpsi * nz) / V
-                    c2 = a * b
-                    gc2 = G * c2
-                    fx = -gc2 * (w0 * A[o11] + ty * B[o11]) * xi
-                    fy = (-gc2 * (w0 * A[o22] + ty * B[o22]) * eta
-                          - gc2 * sqrt(c2) * (w0 * A[o23] + ty * B[o23]) * phi)
-                    flin = sqrt(fx * fx + fy * fy)
-                    lim = mu * N
-                    if flin > 0.0 and lim > 0.0:
-                        e = flin / lim
-                        fs = lim * (e - e * e / 3.0 + e * e * e / 27.0) if e < 3.0 else lim
-                        sc_ = fs / flin
-                        fx *= sc_
-                        fy *= sc_
-                    F_lat += N * ny_ + fy * nz
-                    Fv += N * nz - fy * ny_
-                    M_yaw -= lw * fx
-                    T_spin -= r * fx
-                    if row is not None:
-                        row.append((N, fx, fy, xi, eta, phi, a, b, gam,
-                                    w0 * A[ozm] + ty * B[ozm],
-                                    w0 * A[oyr] + ty * B[oyr],
-                                    w0 * A[oxc] + ty * B[oxc],
-                                    w0 * A[osw] + ty * B[osw], pres,
-                                    w0 * A[ova] + ty * B[ova]))
-                Fvs[w] = Fv
-            fv0, fv1 = Fvs
-            fp0 = k1z * (zb0 - zw0) + c1z * (vb0 - vw0)
-            fp1 = k1z * (zb1 - zw1) + c1z * (vb1 - vw1)
-            acc = [vw0, vw1, vb0, vb1, vr0, vr1, vs0, vs1, vy, vpsi,
-                   (nmwg + fp0 + fv0) / mw, (nmwg + fp1 + fv1) / mw,
-                   (nmbg - fp0) / mb, (nmbg - fp1) / mb, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-            for w, (zr, zs, vr, vs, Fv) in enumerate(((zr0, zs0, vr0, vs0, fv0), (zr1, zs1, vr1, vs1, fv1))):
-                has_sl, pk, pc, rm, nrmg, sm, nsmg, bk, bc = tracks[w]
-                if has_sl:
-                    fpad = pk * (zr - zs) + pc * (vr - vs)
-                    acc[14 + w] = (nrmg - Fv - fpad) / rm
-                    acc[16 + w] = (nsmg + fpad - bk * zs - bc * vs) / sm
-                else:
-                    fpad = pk * zr + pc * vr
-                    acc[14 + w] = (nrmg - Fv - fpad) / rm
-            if lateral:
-                acc[18] = (F_lat - k1y2 * y - c1y2 * vy) / mws
-                acc[19] = (M_yaw - kyaw * psi) / iz
-                acc[20] = T_spin / iy
-            if rec is not None:
-                rec.append((row, F_lat))
-            return acc
+            rec: list = []
+            states, _ = rk4(self.make_rhs(*args), state0, self.sc.dt, n_steps, rec,
+                            progress=progress)
+            P = len(rec[0][0])
+            S = np.fromiter(chain.from_iterable(states), dtype=float,
+                            count=T * N_STATE).reshape(T, N_STATE)
+            R = np.fromiter(chain.from_iterable(chain.from_iterable(r[0] for r in rec)),
+                            dtype=float, count=T * P * 15).reshape(T, P, 15)
+            return S, R, np.fromiter((r[1] for r in rec), dtype=float, count=T)
+        from crossgauge.dynamics.kernel import N_REC, integrate
 
-        return rhs
+        kin = self.compiled_inputs(*args)
+        S = np.zeros((T, N_STATE))
+        S[0] = state0
+        R = np.zeros((T, self.cross.P + self.opp.P, N_REC))
+        F = np.zeros(T)
+        chunk = 1000  # steps between progress reports
+        for s0 in range(0, n_steps, chunk):
+            s1 = min(s0 + chunk, n_steps)
+            integrate(s0, s1, self.sc.dt, *kin, S, R, F)
+            if progress is not None and s1 % chunk == 0:
+                progress(s1, n_steps)
+        return S, R, F
 
     # --------------------------------------------------------------- equilibrium
     def static_state(self, x0_mm: float, dyc0=0.0, dys0=0.0, dzc0=0.0, dzs0=0.0) -> list:

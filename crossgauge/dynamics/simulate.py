@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import math
 import time
-from itertools import chain
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -15,7 +14,6 @@ import numpy as np
 
 from crossgauge.dynamics.irregularities import rail_offsets, resolve_irregularities
 from crossgauge.dynamics.model import PATCH_NAMES, Model, PreparedTable
-from crossgauge.dynamics.integrate import rk4
 from crossgauge.dynamics.scenario import Scenario, load_scenario
 
 __all__ = ["SimulationResult", "simulate", "crossing_tables", "CACHE_DIR"]
@@ -143,19 +141,12 @@ def run_model(sc: Scenario, table, opp_table, irregularity=None, start_x_mm=None
     k = np.arange(2 * n + 1)
     x_stage = start + 1000.0 * V * sc.dt * 0.5 * k  # mm
     off = rail_offsets(irrs, x_stage)
-    rhs = model.make_rhs(x_stage, off["dy_cross"], off["dy_stock"], off["dy_cross_dx"],
-                         off["dy_stock_dx"], off["dz_cross"], off["dz_stock"])
     if state0 is None:
         state0 = model.static_state(start, off["dy_cross"][0], off["dy_stock"][0],
                                     off["dz_cross"][0], off["dz_stock"][0])
-    rec: list = []
-    states, _ = rk4(rhs, state0, sc.dt, n, rec, progress=progress)
+    S, R, f_lat = model.run(x_stage, off, state0, n, progress=progress)
     T = n + 1
-    P = len(rec[0][0])
-    # flat iterators into numpy: several times faster than nested-list conversion
-    S = np.fromiter(chain.from_iterable(states), dtype=float, count=T * len(states[0])).reshape(T, -1)
-    R = np.fromiter(chain.from_iterable(chain.from_iterable(r[0] for r in rec)), dtype=float,
-                    count=T * P * 15).reshape(T, P, 15)
+    P = R.shape[1]
     if P < 3:  # analytic single-patch tables: pad to the three named columns
         pad = np.zeros((T, 3 - P, 15))
         R = np.concatenate([R[:, :P - 1], pad, R[:, P - 1:]], axis=1)
@@ -175,7 +166,7 @@ def run_model(sc: Scenario, table, opp_table, irregularity=None, start_x_mm=None
         s_wheel_mm=R[:, :, 12], in_contact=inc, hertz_valid=inc & (R[:, :, 14] >= 0.5),
         wheel_z_mm=S[:, 0] * 1e3, opposite_wheel_z_mm=S[:, 1] * 1e3, rail_z_mm=S[:, 4] * 1e3,
         sleeper_z_mm=S[:, 6] * 1e3, lateral_mm=S[:, 8] * 1e3, yaw_rad=S[:, 9],
-        spin_rad_s=S[:, 20], lateral_force_n=np.fromiter((r[1] for r in rec), dtype=float, count=T),
+        spin_rad_s=S[:, 20], lateral_force_n=f_lat,
         meta={"scenario": sc.name, "scenario_file": sc.source, "speed_kmh": sc.speed * 3.6,
               "dt_s": sc.dt, "n_steps": n, "start_x_mm": start, "end_x_mm": end,
               "creep_model": sc.creep_model, "friction": sc.mu,
