@@ -606,12 +606,20 @@ class ContactSearch:
         x = np.atleast_1d(np.asarray(x, dtype=float))
         if self.surface.uniform_x:
             return np.broadcast_to(self.H[0], (len(x), len(self.y)))
-        f = (x - self.xf[0]) / self.dxi
-        i = np.clip(np.floor(f).astype(int), 0, len(self.xf) - 2)
-        t = np.clip(f - i, 0.0, 1.0)[:, None]
+        i, t = self._row_weights(x)
+        t = t[:, None]
         if not t.any():  # x on the sampling grid (tables: x multiples of dxi): exact rows
             return self.H[i]
         return (1 - t) * self.H[i] + t * self.H[i + 1]
+
+    def _row_weights(self, x):
+        """Row index i and weight t of frame x (mm) in the sampled field: z = (1 − t) H[i]
+        + t H[i + 1], clamped to the field; i = 0, t = 0 for a uniform surface."""
+        if self.surface.uniform_x:
+            return np.zeros(len(x), dtype=np.int64), np.zeros(len(x))
+        f = (x - self.xf[0]) / self.dxi
+        i = np.clip(np.floor(f).astype(np.int64), 0, len(self.xf) - 2)
+        return i, np.clip(f - i, 0.0, 1.0)
 
     def rail_z(self, x: float, y) -> np.ndarray:
         """Rail z (mm) at one x and lateral positions y, from the sampled field."""
@@ -774,8 +782,11 @@ class ContactSearch:
         ξ = 0 (which has T(0) >= all excluded ξ strictly). The maxima, their ξ index
         (the first on ties, as argmax) and so the tables are those of the full search
         (tests/test_contact_tables.py compares with `search_row`, which evaluates every
-        ξ).
+        ξ). The bounds and the maximisation run per column in a numba kernel
+        (_kernels.xi_max_cells), which never forms the (rows, ξ, columns) arrays.
         """
+        from ._kernels import xi_max_cells  # numba: imported only where it is used
+
         w = self.wheel
         xs = np.atleast_1d(np.asarray(xs, dtype=float))
         y_ws = np.atleast_1d(np.asarray(y_ws, dtype=float))
@@ -795,54 +806,13 @@ class ContactSearch:
         R_hi = np.where(any_on, np.nanmax(np.where(on, R_all, -np.inf), axis=0), self.r0)
         drop_lo = R_lo[None, :] - np.sqrt(R_lo[None, :] ** 2 - xi2[:, None])  # (nk, ny), largest drop
         drop_hi = R_hi[None, :] - np.sqrt(R_hi[None, :] ** 2 - xi2[:, None])  # smallest drop
-        with np.errstate(invalid="ignore"):
-            sq0 = np.sqrt(R2 - xi2[k0])  # (m, ny), the wheel circle at ξ = 0
-        parts = []
-        SUB = 8  # x rows per numpy pass (keeps the (rows, nk, ny) arrays in cache)
-        for c0 in range(0, len(xs), SUB):
-            xc = xs[c0:c0 + SUB]
-            c = len(xc)
-            R3 = np.stack([self._rows(x_a + self.xi) for x_a in xc])  # (c, nk, ny)
-            r_c = R3[:, k0, :]
-            U = r_c[:, None, :] + sq0[None, :, :] - self.r0  # ξ = 0 everywhere, (c, m, ny)
-            KST = np.full((c, m, ny), k0, dtype=np.int64)
-            if nk > 1:
-                # T(ξ) − T(0) = D − drop_R(ξ), D the rail's rise over its height at the
-                # axle; bounded by [D − drop_lo, D − drop_hi] for every y_w. A ξ whose
-                # upper bound is below the best lower bound of the column cannot win;
-                # the best lower bound is >= 0 (ξ = 0), so a column whose upper bounds
-                # off ξ = 0 are all negative keeps ξ = 0 (most columns: one pass).
-                D = R3 - r_c[:, None, :]
-                G = D - drop_hi[None, :, :]
-                G[:, k0, :] = -np.inf
-                act = (G.max(axis=1) >= -1e-9) & any_on[None, :]
-                ci, jj = np.nonzero(act)
-                if len(ci):
-                    Dc = D[ci, :, jj]  # (na, nk)
-                    best_lo = np.max(Dc - drop_lo[:, jj].T, axis=1)
-                    cand = (Dc - drop_hi[:, jj].T) >= (best_lo[:, None] - 1e-9)
-                    cand[:, k0] &= best_lo <= 1e-9  # ξ = 0 wins only if nothing is surely better
-                    multi = cand.sum(axis=1)
-                    moved = (multi >= 1) & ~((multi == 1) & cand[:, k0])
-                    ci, jj, cand = ci[moved], jj[moved], cand[moved]
-                if len(ci):
-                    q, kp = np.nonzero(cand)  # by column, then ξ
-                    cq, jp = ci[q], jj[q]
-                    starts = np.r_[0, np.nonzero(np.diff(q))[0] + 1]
-                    counts = np.diff(np.r_[starts, len(q)])
-                    with np.errstate(invalid="ignore"):
-                        Tp = R3[cq, kp, jp][None, :] + np.sqrt(R2[:, jp] - xi2[kp][None, :])  # (m, npairs)
-                    Tp = np.where(np.isnan(Tp), -np.inf, Tp)
-                    tmax = np.maximum.reduceat(Tp, starts, axis=1)
-                    pos = np.where(Tp == np.repeat(tmax, counts, axis=1), np.arange(len(q))[None, :], len(q))
-                    first = np.minimum.reduceat(pos, starts, axis=1)  # first (smallest ξ) of the maxima
-                    U[ci, :, jj] = (tmax - self.r0).T
-                    KST[ci, :, jj] = kp[np.minimum(first, len(q) - 1)].T
-            U = np.where(on[None, :, :], U, -np.inf)
-            parts.append((U.reshape(c * m, ny), KST.reshape(c * m, ny)))
-        # the maxima of every cell of all rows at once (cell row r = ix * m + iy)
-        U = np.concatenate([p[0] for p in parts])
-        KS = np.concatenate([p[1] for p in parts])
+        ir, tr = self._row_weights((xs[:, None] + self.xi[None, :]).ravel())
+        U = np.empty((len(xs) * m, ny))
+        KS = np.empty((len(xs) * m, ny), dtype=np.int64)
+        if getattr(self, "_HT", None) is None:
+            self._HT = np.ascontiguousarray(self.H.T)  # a column's ξ samples contiguous
+        xi_max_cells(self._HT, ir.reshape(len(xs), nk), tr.reshape(len(xs), nk), k0, xi2, R2, on, any_on,
+                     np.ascontiguousarray(drop_lo.T), np.ascontiguousarray(drop_hi.T), self.r0, U, KS)
         out = self._cells_row(U, KS, np.tile(on, (len(xs), 1)), m)
         return self._patches(xs, y_ws, out)
 
