@@ -86,3 +86,86 @@ def xi_max_cells(HT, ir, tr, k0, xi2, R2, on, any_on, drop_lo, drop_hi, r0, U, K
                     KS[r, j] = k_best
                 else:
                     U[r, j] = rows[j, k0] + np.sqrt(R2[iw, j] - xi2[k0]) - r0
+
+
+@njit(cache=True)
+def rail_at(H, y, i, t, yq, out):
+    """out[p, s] = rail z (mm) at the frame x of point p and lateral yq[p, s] (mm): the
+    sampled field H (nxf, ny) linear in x (row i[p], weight t[p]), then linear in y on
+    the grid y (ny,) mm, clamped to its ends (as np.interp on a row)."""
+    n, q = yq.shape
+    ny = len(y)
+    last = H.shape[0] - 1
+    for p in range(n):
+        i0, tp = i[p], t[p]
+        i1 = min(i0 + 1, last)  # a uniform surface has a single row
+        for s in range(q):
+            yc = min(max(yq[p, s], y[0]), y[ny - 1])
+            lo, hi = 0, ny  # searchsorted(y, yc, "right"): the first y > yc
+            while lo < hi:
+                mid = (lo + hi) // 2
+                if y[mid] <= yc:
+                    lo = mid + 1
+                else:
+                    hi = mid
+            jy = min(max(lo - 1, 0), ny - 2)
+            f0 = (1 - tp) * H[i0, jy] + tp * H[i1, jy]
+            f1 = (1 - tp) * H[i0, jy + 1] + tp * H[i1, jy + 1]
+            slope = (f1 - f0) / (y[jy + 1] - y[jy])
+            out[p, s] = slope * (yc - y[jy]) + f0
+
+
+@njit(cache=True)
+def _row_maxima(u, r, ny, no_rail_half, depth, buf):
+    """Local maxima of u[r] (u[j] > u[j−1], u[j] >= u[j+1], −inf beyond the ends, above
+    no_rail_half mm) at most `depth` mm below the highest: their count, indices in buf."""
+    n, top = 0, -np.inf
+    for j in range(ny):
+        v = u[r, j]
+        left = u[r, j - 1] if j > 0 else -np.inf
+        right = u[r, j + 1] if j < ny - 1 else -np.inf
+        if v > left and v >= right and v > no_rail_half:
+            buf[n] = j
+            n += 1
+            if v > top:
+                top = v
+    k = 0
+    for q in range(n):
+        if u[r, buf[q]] >= top - depth:
+            buf[k] = buf[q]
+            k += 1
+    return k
+
+
+@njit(cache=True)
+def cell_maxima(u, row_ok, no_rail_half, depth, merge_n, prominence):
+    """Candidate patches of every cell row of u (rows, ny) mm, as `ContactSearch._maxima`
+    before its merge loop: (row, j) of the local maxima within `depth` mm of the row's
+    highest (rows with row_ok False have none), and per row whether two adjacent ones
+    are closer than merge_n samples or separated by a dip shallower than `prominence`
+    mm (that row needs the merge loop)."""
+    rows, ny = u.shape
+    buf = np.empty(ny, dtype=np.int64)
+    total = 0
+    for r in range(rows):
+        if row_ok[r]:
+            total += _row_maxima(u, r, ny, no_rail_half, depth, buf)
+    out_r = np.empty(total, dtype=np.int64)
+    out_j = np.empty(total, dtype=np.int64)
+    merge = np.zeros(rows, dtype=np.bool_)
+    p = 0
+    for r in range(rows):
+        if not row_ok[r]:
+            continue
+        n = _row_maxima(u, r, ny, no_rail_half, depth, buf)
+        for q in range(n):
+            out_r[p], out_j[p] = r, buf[q]
+            p += 1
+            if q > 0:
+                a, b = buf[q - 1], buf[q]
+                dip = u[r, a]
+                for jj in range(a, b + 1):
+                    dip = min(dip, u[r, jj])
+                if (b - a) < merge_n or min(u[r, a], u[r, b]) - dip < prominence:
+                    merge[r] = True
+    return out_r, out_j, merge

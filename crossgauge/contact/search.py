@@ -818,43 +818,25 @@ class ContactSearch:
 
     def _cells_row(self, u, kst, on, m) -> dict:
         """Separate local maxima of u (cells, ny) per cell (row r = ix·m + iy), as
-        `_maxima` finds them: depth filter and the neighbour test vectorised, the merge
-        loop (order-dependent, rare) in Python only for the cells that need it."""
+        `_maxima` finds them: neighbour test, depth filter and the merge test in a numba
+        kernel, the merge loop (order-dependent, rare) in Python only for the cells that
+        need it."""
+        from ._kernels import cell_maxima
+
         ny = u.shape[1]
-        up = np.full((u.shape[0], ny + 2), -np.inf)
-        up[:, 1:-1] = u
-        mask = (up[:, 1:-1] > up[:, :-2]) & (up[:, 1:-1] >= up[:, 2:]) & (u > _NO_RAIL / 2)
-        mask &= (on.sum(axis=1) >= 3)[:, None]
-        iy, j = np.nonzero(mask)
-        uj = u[iy, j]
-        if len(iy):
-            starts = np.r_[0, np.nonzero(np.diff(iy))[0] + 1]
-            counts = np.diff(np.r_[starts, len(iy)])
-            top = np.repeat(np.maximum.reduceat(uj, starts), counts)
-            keep = uj >= top - DEPTH_MAX_MM
-            iy, j, uj = iy[keep], j[keep], uj[keep]
-        if len(iy) > 1:
-            # adjacent maxima of one cell that a merge would touch
-            same = iy[1:] == iy[:-1]
-            a, b = j[:-1], j[1:]
-            flat = np.append(u.ravel(), np.inf)
-            ia = iy[:-1] * ny + a
-            idx = np.empty(2 * len(a), dtype=np.int64)
-            idx[0::2], idx[1::2] = ia, ia + (b - a) + 1
-            dip = np.minimum.reduceat(flat, idx)[0::2] if len(idx) else np.zeros(0)
-            bad = same & (((b - a) < self.merge_mm / self.ds)
-                          | (np.minimum(uj[:-1], uj[1:]) - dip < PROMINENCE_MM))
-            if bad.any():
-                drop_rows = np.unique(iy[:-1][bad])
-                keep = ~np.isin(iy, drop_rows)
-                new_iy, new_j = [iy[keep]], [j[keep]]
-                for r in drop_rows:
-                    jj = self._maxima_merge(u[r], [int(q) for q in j[iy == r]])
-                    new_iy.append(np.full(len(jj), r, dtype=iy.dtype))
-                    new_j.append(np.asarray(jj, dtype=j.dtype))
-                iy, j = np.concatenate(new_iy), np.concatenate(new_j)
-                o = np.lexsort((j, iy))
-                iy, j = iy[o], j[o]
+        iy, j, merge = cell_maxima(u, on.sum(axis=1) >= 3, _NO_RAIL / 2, DEPTH_MAX_MM,
+                                   self.merge_mm / self.ds, PROMINENCE_MM)
+        if merge.any():
+            drop_rows = np.nonzero(merge)[0]
+            keep = ~merge[iy]
+            new_iy, new_j = [iy[keep]], [j[keep]]
+            for r in drop_rows:
+                jj = self._maxima_merge(u[r], [int(q) for q in j[iy == r]])
+                new_iy.append(np.full(len(jj), r, dtype=iy.dtype))
+                new_j.append(np.asarray(jj, dtype=j.dtype))
+            iy, j = np.concatenate(new_iy), np.concatenate(new_j)
+            o = np.lexsort((j, iy))
+            iy, j = iy[o], j[o]
         # the cell's own lateral range (the wheel's profile): neighbours for the parabola
         onn = on[iy]
         jlo = np.argmax(onn, axis=1)
@@ -882,27 +864,15 @@ class ContactSearch:
         return idx
 
     def _rail_at(self, x, yq):
-        """Rail z at axle-relative... at frame x (n,) and lateral yq (n, q): the sampled
-        field, linear in x (as `_rows`) then linear in y (as np.interp on a row)."""
-        x = np.asarray(x, dtype=float)
-        if self.surface.uniform_x:
-            i = np.zeros(len(x), dtype=int)
-            t = np.zeros(len(x))
-            H = np.vstack([self.H, self.H])
-        else:
-            f = (x - self.xf[0]) / self.dxi
-            i = np.clip(np.floor(f).astype(int), 0, len(self.xf) - 2)
-            t = np.clip(f - i, 0.0, 1.0)
-            H = self.H
-        yq = np.asarray(yq, dtype=float)
-        yc = np.clip(yq, self.y[0], self.y[-1])
-        jy = np.clip(np.searchsorted(self.y, yc, side="right") - 1, 0, len(self.y) - 2)
-        ii = np.broadcast_to(i[:, None], jy.shape)
-        tt = t[:, None]
-        f0 = (1 - tt) * H[ii, jy] + tt * H[ii + 1, jy]
-        f1 = (1 - tt) * H[ii, jy + 1] + tt * H[ii + 1, jy + 1]
-        slope = (f1 - f0) / (self.y[jy + 1] - self.y[jy])
-        return slope * (yc - self.y[jy]) + f0
+        """Rail z (mm) at frame x (n,) mm and lateral yq (n, q) mm: the sampled field,
+        linear in x (as `_rows`) then linear in y (as np.interp on a row)."""
+        from ._kernels import rail_at
+
+        i, t = self._row_weights(np.atleast_1d(np.asarray(x, dtype=float)))
+        yq = np.ascontiguousarray(yq, dtype=float)
+        out = np.empty(yq.shape)
+        rail_at(self.H, self.y, i, t, yq, out)
+        return out
 
     def _patches(self, xs, y_ws, c) -> dict:
         """`_patch` for arrays of maxima c (from `_cells_row`)."""
