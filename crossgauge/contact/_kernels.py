@@ -29,30 +29,42 @@ def xi_max_cells(HT, ir, tr, k0, xi2, R2, on, any_on, drop_lo, drop_hi, r0, U, K
     """
     c, nk = ir.shape
     m, ny = R2.shape
-    rows = np.empty((ny, nk))  # rail at x_a + ξ_k in column j
+    sq0 = np.empty((m, ny))  # the wheel circle at ξ = 0, the same for every axle x
+    for iw in range(m):
+        for j in range(ny):
+            sq0[iw, j] = np.sqrt(R2[iw, j] - xi2[k0]) if on[iw, j] else 0.0
+    buf = np.empty((ny, nk))
     cand = np.empty((ny, nk), dtype=np.int64)  # kept ξ indices of column j, increasing
     n_cand = np.zeros(ny, dtype=np.int64)  # 0: ξ = 0 alone
     for a in range(c):
+        # the rail at x_a + ξ_k in column j: rows[j, k]. An axle x on the sampling grid
+        # (tables) reads consecutive field rows as they are; else interpolate (as `_rows`)
+        i0 = ir[a, 0]
+        on_grid = True
+        for k in range(nk):
+            if tr[a, k] != 0.0 or ir[a, k] != i0 + k:
+                on_grid = False
+        if on_grid:
+            rows = HT[:, i0:i0 + nk]
+        else:
+            for j in range(ny):
+                for k in range(nk):
+                    i, t = ir[a, k], tr[a, k]
+                    buf[j, k] = HT[j, i] if t == 0.0 else (1 - t) * HT[j, i] + t * HT[j, i + 1]
+            rows = buf[:, :]
         # pass 1, per column: which ξ the bounds keep (independent of y_w)
         for j in range(ny):
-            for k in range(nk):
-                i, t = ir[a, k], tr[a, k]
-                rows[j, k] = HT[j, i] if t == 0.0 else (1 - t) * HT[j, i] + t * HT[j, i + 1]
-            rc = rows[j, k0]
             n_cand[j] = 0
             if nk == 1 or not any_on[j]:
                 continue
+            rc = rows[j, k0]
             # T(ξ) − T(0) in [D − drop_lo, D − drop_hi], D = rail rise over the axle
             g_max, best_lo = -np.inf, -np.inf
             for k in range(nk):
                 d = rows[j, k] - rc
-                g = d - drop_lo[j, k]
-                if g > best_lo:
-                    best_lo = g
+                best_lo = max(best_lo, d - drop_lo[j, k])
                 if k != k0:
-                    g = d - drop_hi[j, k]
-                    if g > g_max:
-                        g_max = g
+                    g_max = max(g_max, d - drop_hi[j, k])
             if g_max < -_BOUND_EPS:
                 continue  # no ξ off 0 can beat ξ = 0
             n, has0 = 0, False
@@ -85,7 +97,7 @@ def xi_max_cells(HT, ir, tr, k0, xi2, R2, on, any_on, drop_lo, drop_hi, r0, U, K
                     U[r, j] = t_max - r0
                     KS[r, j] = k_best
                 else:
-                    U[r, j] = rows[j, k0] + np.sqrt(R2[iw, j] - xi2[k0]) - r0
+                    U[r, j] = rows[j, k0] + sq0[iw, j] - r0
 
 
 @njit(cache=True)
@@ -96,18 +108,19 @@ def rail_at(H, y, i, t, yq, out):
     n, q = yq.shape
     ny = len(y)
     last = H.shape[0] - 1
+    inv_dy = (ny - 1) / (y[ny - 1] - y[0]) if ny > 1 else 0.0  # 1/mm, the mean spacing
     for p in range(n):
         i0, tp = i[p], t[p]
         i1 = min(i0 + 1, last)  # a uniform surface has a single row
         for s in range(q):
             yc = min(max(yq[p, s], y[0]), y[ny - 1])
-            lo, hi = 0, ny  # searchsorted(y, yc, "right"): the first y > yc
-            while lo < hi:
-                mid = (lo + hi) // 2
-                if y[mid] <= yc:
-                    lo = mid + 1
-                else:
-                    hi = mid
+            # searchsorted(y, yc, "right"), the first y > yc: from the guess of an
+            # evenly spaced grid, corrected against the grid values themselves
+            lo = min(max(int(np.floor((yc - y[0]) * inv_dy)) + 1, 0), ny)
+            while lo > 0 and y[lo - 1] > yc:
+                lo -= 1
+            while lo < ny and y[lo] <= yc:
+                lo += 1
             jy = min(max(lo - 1, 0), ny - 2)
             f0 = (1 - tp) * H[i0, jy] + tp * H[i1, jy]
             f1 = (1 - tp) * H[i0, jy + 1] + tp * H[i1, jy + 1]

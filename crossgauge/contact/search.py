@@ -813,18 +813,19 @@ class ContactSearch:
             self._HT = np.ascontiguousarray(self.H.T)  # a column's ξ samples contiguous
         xi_max_cells(self._HT, ir.reshape(len(xs), nk), tr.reshape(len(xs), nk), k0, xi2, R2, on, any_on,
                      np.ascontiguousarray(drop_lo.T), np.ascontiguousarray(drop_hi.T), self.r0, U, KS)
-        out = self._cells_row(U, KS, np.tile(on, (len(xs), 1)), m)
+        out = self._cells_row(U, KS, on)
         return self._patches(xs, y_ws, out)
 
-    def _cells_row(self, u, kst, on, m) -> dict:
-        """Separate local maxima of u (cells, ny) per cell (row r = ix·m + iy), as
-        `_maxima` finds them: neighbour test, depth filter and the merge test in a numba
-        kernel, the merge loop (order-dependent, rare) in Python only for the cells that
-        need it."""
+    def _cells_row(self, u, kst, on) -> dict:
+        """Separate local maxima of u (cells, ny) per cell (row r = ix·m + iy, on (m, ny)
+        the wheel's columns for each y_w), as `_maxima` finds them: neighbour test,
+        depth filter and the merge test in a numba kernel, the merge loop
+        (order-dependent, rare) in Python only for the cells that need it."""
         from ._kernels import cell_maxima
 
-        ny = u.shape[1]
-        iy, j, merge = cell_maxima(u, on.sum(axis=1) >= 3, _NO_RAIL / 2, DEPTH_MAX_MM,
+        m, ny = on.shape
+        n_on = on.sum(axis=1)
+        iy, j, merge = cell_maxima(u, np.tile(n_on >= 3, len(u) // m), _NO_RAIL / 2, DEPTH_MAX_MM,
                                    self.merge_mm / self.ds, PROMINENCE_MM)
         if merge.any():
             drop_rows = np.nonzero(merge)[0]
@@ -838,10 +839,9 @@ class ContactSearch:
             o = np.lexsort((j, iy))
             iy, j = iy[o], j[o]
         # the cell's own lateral range (the wheel's profile): neighbours for the parabola
-        onn = on[iy]
-        jlo = np.argmax(onn, axis=1)
-        jhi = ny - 1 - np.argmax(onn[:, ::-1], axis=1)
-        inner = (j > jlo) & (j < jhi)
+        jlo = np.argmax(on, axis=1)  # per y_w
+        jhi = ny - 1 - np.argmax(on[:, ::-1], axis=1)
+        inner = (j > jlo[iy % m]) & (j < jhi[iy % m])
         jm, jpp = np.clip(j - 1, 0, ny - 1), np.clip(j + 1, 0, ny - 1)
         cr = iy.astype(np.int64)  # the cell row
         return {"ix": cr // m, "iy": cr % m, "j": j,
