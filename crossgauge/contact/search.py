@@ -169,6 +169,10 @@ del _n, _s2, _s4
 
 
 # --------------------------------------------------------------------------- wheel
+#: (wheel samples digest, step mm, half window in samples) -> (F', F'') arrays.
+_SAVGOL_CACHE: dict = {}
+
+
 class Wheel:
     """A wheel profile prepared for the search: F(S) on a fine grid, r0.
 
@@ -193,7 +197,8 @@ class Wheel:
         self.s, self.f = self.s[ok], f[ok]
         self.s_min, self.s_max = float(self.s[0]), float(self.s[-1])
         self.step = float(step)
-        self._sg = {}  # half-window (samples) -> (F', F'') by Savitzky-Golay
+        # the samples identify the Savitzky-Golay arrays (shared by every Wheel of them)
+        self._sg_key = hashlib.sha256(self.s.tobytes() + self.f.tobytes()).hexdigest()
 
     def F(self, s):
         """F(S) (mm) at S (mm), linear between the fine samples; NaN outside."""
@@ -207,17 +212,24 @@ class Wheel:
         Computed once per `half` for every sample by a Savitzky-Golay filter (exactly the
         local quadratic fit; at the profile ends the end window's fit), then interpolated.
         """
-        n_half = max(int(round(half / self.step)), 2)
-        if n_half not in self._sg:
+        d1, d2 = self._savgol(max(int(round(half / self.step)), 2))
+        return (float(np.interp(s0, self.s, self.f)), float(np.interp(s0, self.s, d1)),
+                float(np.interp(s0, self.s, d2)))
+
+    def _savgol(self, n_half: int):
+        """(F', F'') on the samples from quadratics over ±n_half samples, cached per
+        wheel profile for the process: a table build needs ~40 windows, ~3 ms each."""
+        key = (self._sg_key, self.step, n_half)
+        if key not in _SAVGOL_CACHE:
             from scipy.signal import savgol_filter
 
             win = min(2 * n_half + 1, len(self.s) - (1 - len(self.s) % 2))
             d1 = savgol_filter(self.f, win, 2, deriv=1, delta=self.step, mode="interp")
             d2 = savgol_filter(self.f, win, 2, deriv=2, delta=self.step, mode="interp")
-            self._sg[n_half] = (d1, d2)
-        d1, d2 = self._sg[n_half]
-        return (float(np.interp(s0, self.s, self.f)), float(np.interp(s0, self.s, d1)),
-                float(np.interp(s0, self.s, d2)))
+            if len(_SAVGOL_CACHE) >= 2000:  # ~50 kB each: bounded for long-lived processes
+                _SAVGOL_CACHE.clear()
+            _SAVGOL_CACHE[key] = (d1, d2)
+        return _SAVGOL_CACHE[key]
 
 
     def derivatives_many(self, s0, half):
@@ -230,8 +242,7 @@ class Wheel:
         d2 = np.empty_like(s0)
         for n_half in np.unique(nh):
             sel = nh == n_half
-            self.derivatives(float(s0[sel][0]), int(n_half) * self.step)  # fills the cache
-            a1, a2 = self._sg[int(n_half)]
+            a1, a2 = self._savgol(int(n_half))
             d1[sel] = np.interp(s0[sel], self.s, a1)
             d2[sel] = np.interp(s0[sel], self.s, a2)
         return f, d1, d2
