@@ -75,17 +75,17 @@ def _patches(A, B, ty, P, sigma, lw, base, vrel, psi, vpsi, om, V, mu, G, rec, r
         pen = w0 * A[o + _Z] + ty * B[o + _Z] + base
         pres = w0 * A[o + _PRES] + ty * B[o + _PRES]
         gam = w0 * A[o + _G] + ty * B[o + _G]
+        if do_rec:  # where the patch is, in or out of contact
+            row = rec[r0 + p]
+            row[:8] = 0.0
+            row[8] = gam
+            row[9] = w0 * A[o + _ZMM] + ty * B[o + _ZMM]
+            row[10] = w0 * A[o + _YR] + ty * B[o + _YR]
+            row[11] = w0 * A[o + _XC] + ty * B[o + _XC]
+            row[12] = w0 * A[o + _SW] + ty * B[o + _SW]
+            row[13] = pres
+            row[14] = w0 * A[o + _VAL] + ty * B[o + _VAL]
         if pen <= 0.0 or pres <= 0.0:
-            if do_rec:
-                row = rec[r0 + p]
-                row[:8] = 0.0
-                row[8] = gam
-                row[9] = w0 * A[o + _ZMM] + ty * B[o + _ZMM]
-                row[10] = w0 * A[o + _YR] + ty * B[o + _YR]
-                row[11] = w0 * A[o + _XC] + ty * B[o + _XC]
-                row[12] = w0 * A[o + _SW] + ty * B[o + _SW]
-                row[13] = pres
-                row[14] = w0 * A[o + _VAL] + ty * B[o + _VAL]
             continue
         nz = math.cos(gam)
         ny_ = -sigma * math.sin(gam)
@@ -125,13 +125,6 @@ def _patches(A, B, ty, P, sigma, lw, base, vrel, psi, vpsi, om, V, mu, G, rec, r
             row[5] = phi
             row[6] = a
             row[7] = b
-            row[8] = gam
-            row[9] = w0 * A[o + _ZMM] + ty * B[o + _ZMM]
-            row[10] = w0 * A[o + _YR] + ty * B[o + _YR]
-            row[11] = w0 * A[o + _XC] + ty * B[o + _XC]
-            row[12] = w0 * A[o + _SW] + ty * B[o + _SW]
-            row[13] = pres
-            row[14] = w0 * A[o + _VAL] + ty * B[o + _VAL]
     return Fv
 
 
