@@ -182,3 +182,40 @@ def cell_maxima(u, row_ok, no_rail_half, depth, merge_n, prominence):
                 if (b - a) < merge_n or min(u[r, a], u[r, b]) - dip < prominence:
                     merge[r] = True
     return out_r, out_j, merge
+
+
+@njit(cache=True)
+def wing_heights(y, yc_m, yc_p, r, by, bz, fz):
+    """(nx, ny) mm: max(outline(y − yc_m), outline(y − yc_p)) + r, at least the floor fz,
+    for the wing-rail outline polyline (by, bz) mm (by increasing, may repeat) shifted
+    to yc_m, yc_p (nx,) mm and raised by r (nx,) mm (surface_fast.ParametricHeights).
+    The outline lookups are np.interp's operations (its slopes, its end values), with
+    the bracket walked from the previous y instead of searched."""
+    nx, ny, n = len(yc_m), len(y), len(by)
+    slope = np.empty(n - 1)
+    for q in range(n - 1):
+        slope[q] = (bz[q + 1] - bz[q]) / (by[q + 1] - by[q]) if by[q + 1] > by[q] else 0.0
+    out = np.empty((nx, ny))
+    for i in range(nx):
+        best = np.full(ny, -np.inf)
+        for yc in (yc_m[i], yc_p[i]):
+            jj = 0
+            for q in range(ny):
+                x = y[q] - yc
+                if x > by[n - 1]:
+                    z = bz[n - 1]
+                elif x < by[0]:
+                    z = bz[0]
+                else:
+                    while jj > 0 and by[jj] > x:
+                        jj -= 1
+                    while jj < n - 1 and by[jj + 1] <= x:
+                        jj += 1  # by[jj] <= x < by[jj + 1], or jj = n − 1
+                    if jj == n - 1 or by[jj] == x:
+                        z = bz[jj]
+                    else:
+                        z = slope[jj] * (x - by[jj]) + bz[jj]
+                best[q] = max(best[q], z)
+        for q in range(ny):
+            out[i, q] = max(best[q] + r[i], fz)
+    return out

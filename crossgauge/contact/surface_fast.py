@@ -51,6 +51,8 @@ class ParametricHeights:
 
     def heights(self, xs, y) -> np.ndarray:
         """(len(xs), len(y)) z (mm); −1000 where the section has no surface."""
+        from ._kernels import wing_heights
+
         c = self.c
         nose = c.design.nose
         y = np.asarray(y, dtype=float)
@@ -83,12 +85,9 @@ class ParametricHeights:
         # floor z = fz, and the nose top over 0 <= y <= w; NaN (−1000) outside the
         # outermost feet. Both wing outlines are one fixed polyline shifted by (yc, r).
         far = self.head.outline(self.fz - 500.0, self.max_step)  # flanks reach far below
-        by, bz = far[:, 0], far[:, 1]
+        by, bz = np.ascontiguousarray(far[:, 0]), np.ascontiguousarray(far[:, 1])
         Y = y[None, :]
-        zw = np.interp((Y - yc_m[:, None]).ravel(), by, bz).reshape(len(xs), len(y))
-        zw = np.maximum(zw, np.interp((Y - yc_p[:, None]).ravel(), by, bz).reshape(len(xs), len(y)))
-        zw += r[:, None]
-        out = np.maximum(zw, self.fz)
+        out = wing_heights(y, yc_m, yc_p, r, by, bz, self.fz)  # numba: np.interp per row, fused
         need = [int(n) for n in np.unique(n_nose[has]) if int(n) not in self._Bn]
         if need:  # the basis for every new point count in one evaluation
             ts = [0.5 * (1.0 - np.cos(np.linspace(0.0, np.pi, n))) for n in need]
