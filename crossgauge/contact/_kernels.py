@@ -15,15 +15,32 @@ _BOUND_EPS = 1e-9
 
 
 @njit(cache=True)
-def xi_max_cells(HT, ir, tr, k0, xi2, R2, on, any_on, drop_lo, drop_hi, r0, U, KS):
+def window_max(HT, w):
+    """(ny, nxf − w + 1) mm: max of HT[j, i:i + w] (van Herk / Gil-Werman, O(1) each)."""
+    ny, n = HT.shape
+    out = np.empty((ny, max(n - w + 1, 0)))
+    g = np.empty(n)  # max from the start of i's block of w samples to i
+    h = np.empty(n)  # max from i to the end of its block
+    for j in range(ny):
+        for i in range(n):
+            g[i] = HT[j, i] if i % w == 0 else max(g[i - 1], HT[j, i])
+        for i in range(n - 1, -1, -1):
+            h[i] = HT[j, i] if (i % w == w - 1 or i == n - 1) else max(h[i + 1], HT[j, i])
+        for i in range(n - w + 1):
+            out[j, i] = max(h[i], g[i + w - 1])
+    return out
+
+
+@njit(cache=True)
+def xi_max_cells(HT, HT_max, ir, tr, k0, xi2, R2, on, any_on, drop_lo, drop_hi, r0, U, KS):
     """Per cell (axle row a, y_w index iw) and frame column j: U = max over ξ of
     z_rail(x_a + ξ, y_j) + sqrt(R² − ξ²) − r0 (mm), KS = its ξ index (first on ties);
     −inf where the column is off the wheel. Only the ξ the bounds cannot exclude are
     evaluated (see `ContactSearch.search_cells`).
 
-    HT (ny, nxf) mm: the sampled rail, transposed (a column's ξ samples contiguous).
-    ir, tr (c, nk): row index and weight (linear in x) of x_a + ξ_k.  xi2 (nk,) mm².
-    R2, on (m, ny): wheel radius² (mm²), on the wheel.  any_on (ny,).
+    HT (ny, nxf) mm: the sampled rail, transposed (a column's ξ samples contiguous);
+    HT_max = window_max(HT, nk).  ir, tr (c, nk): row index and weight (linear in x)
+    of x_a + ξ_k.  xi2 (nk,) mm².  R2, on (m, ny): wheel radius² (mm²), on the wheel.  any_on (ny,).
     drop_lo, drop_hi (ny, nk) mm: circle drop at the smallest / largest radius of the
     column.  U, KS (c·m, ny) outputs, row a·m + iw.
     """
@@ -34,6 +51,7 @@ def xi_max_cells(HT, ir, tr, k0, xi2, R2, on, any_on, drop_lo, drop_hi, r0, U, K
         for j in range(ny):
             sq0[iw, j] = np.sqrt(R2[iw, j] - xi2[k0]) if on[iw, j] else 0.0
     buf = np.empty((ny, nk))
+    r_axle = np.empty(ny)  # rail at the axle, contiguous for pass 2
     cand = np.empty((ny, nk), dtype=np.int64)  # kept ξ indices of column j, increasing
     n_cand = np.zeros(ny, dtype=np.int64)  # 0: ξ = 0 alone
     for a in range(c):
@@ -55,12 +73,25 @@ def xi_max_cells(HT, ir, tr, k0, xi2, R2, on, any_on, drop_lo, drop_hi, r0, U, K
         # pass 1, per column: which ξ the bounds keep (independent of y_w)
         for j in range(ny):
             n_cand[j] = 0
+            r_axle[j] = rows[j, k0]
             if nk == 1 or not any_on[j]:
                 continue
-            rc = rows[j, k0]
-            # T(ξ) − T(0) in [D − drop_lo, D − drop_hi], D = rail rise over the axle
+            rc = r_axle[j]
+            # T(ξ) − T(0) in [D − drop_lo, D − drop_hi], D = rail rise over the axle.
+            # Only |ξ| up to where the circle's drop exceeds the column's highest rise
+            # in the window matter: beyond, D − drop_hi < −eps (rounding is monotone,
+            # drop_hi grows with |ξ|), below ξ = 0's 0 in best_lo, so those ξ change
+            # neither the g_max test, nor best_lo, nor the candidates.
+            k_lo, k_hi = 0, nk
+            if on_grid:
+                d_max = HT_max[j, i0] - rc
+                kk = 1
+                while k0 + kk < nk and k0 - kk >= 0 and d_max - drop_hi[j, k0 + kk] >= -_BOUND_EPS:
+                    kk += 1
+                if k0 + kk < nk and k0 - kk >= 0:
+                    k_lo, k_hi = k0 - kk + 1, k0 + kk
             g_max, best_lo = -np.inf, -np.inf
-            for k in range(nk):
+            for k in range(k_lo, k_hi):
                 d = rows[j, k] - rc
                 best_lo = max(best_lo, d - drop_lo[j, k])
                 if k != k0:
@@ -68,7 +99,7 @@ def xi_max_cells(HT, ir, tr, k0, xi2, R2, on, any_on, drop_lo, drop_hi, r0, U, K
             if g_max < -_BOUND_EPS:
                 continue  # no ξ off 0 can beat ξ = 0
             n, has0 = 0, False
-            for k in range(nk):
+            for k in range(k_lo, k_hi):
                 if ((rows[j, k] - rc) - drop_hi[j, k]) >= best_lo - _BOUND_EPS:
                     if k == k0:
                         if best_lo > _BOUND_EPS:
@@ -97,7 +128,7 @@ def xi_max_cells(HT, ir, tr, k0, xi2, R2, on, any_on, drop_lo, drop_hi, r0, U, K
                     U[r, j] = t_max - r0
                     KS[r, j] = k_best
                 else:
-                    U[r, j] = rows[j, k0] + sq0[iw, j] - r0
+                    U[r, j] = r_axle[j] + sq0[iw, j] - r0
 
 
 @njit(cache=True)
@@ -159,18 +190,20 @@ def cell_maxima(u, row_ok, no_rail_half, depth, merge_n, prominence):
     mm (that row needs the merge loop)."""
     rows, ny = u.shape
     buf = np.empty(ny, dtype=np.int64)
-    total = 0
-    for r in range(rows):
-        if row_ok[r]:
-            total += _row_maxima(u, r, ny, no_rail_half, depth, buf)
-    out_r = np.empty(total, dtype=np.int64)
-    out_j = np.empty(total, dtype=np.int64)
+    cap = max(4 * rows, 16)  # grown by doubling (a few patches per cell)
+    out_r = np.empty(cap, dtype=np.int64)
+    out_j = np.empty(cap, dtype=np.int64)
     merge = np.zeros(rows, dtype=np.bool_)
     p = 0
     for r in range(rows):
         if not row_ok[r]:
             continue
         n = _row_maxima(u, r, ny, no_rail_half, depth, buf)
+        if p + n > cap:
+            cap = 2 * (p + n)
+            new_r, new_j = np.empty(cap, dtype=np.int64), np.empty(cap, dtype=np.int64)
+            new_r[:p], new_j[:p] = out_r[:p], out_j[:p]
+            out_r, out_j = new_r, new_j
         for q in range(n):
             out_r[p], out_j[p] = r, buf[q]
             p += 1
@@ -181,7 +214,7 @@ def cell_maxima(u, row_ok, no_rail_half, depth, merge_n, prominence):
                     dip = min(dip, u[r, jj])
                 if (b - a) < merge_n or min(u[r, a], u[r, b]) - dip < prominence:
                     merge[r] = True
-    return out_r, out_j, merge
+    return out_r[:p].copy(), out_j[:p].copy(), merge
 
 
 @njit(cache=True)

@@ -796,7 +796,7 @@ class ContactSearch:
         ξ). The bounds and the maximisation run per column in a numba kernel
         (_kernels.xi_max_cells), which never forms the (rows, ξ, columns) arrays.
         """
-        from ._kernels import xi_max_cells  # numba: imported only where it is used
+        from ._kernels import window_max, xi_max_cells  # numba: imported only where used
 
         w = self.wheel
         xs = np.atleast_1d(np.asarray(xs, dtype=float))
@@ -822,7 +822,8 @@ class ContactSearch:
         KS = np.empty((len(xs) * m, ny), dtype=np.int64)
         if getattr(self, "_HT", None) is None:
             self._HT = np.ascontiguousarray(self.H.T)  # a column's ξ samples contiguous
-        xi_max_cells(self._HT, ir.reshape(len(xs), nk), tr.reshape(len(xs), nk), k0, xi2, R2, on, any_on,
+            self._HT_max = window_max(self._HT, min(nk, self._HT.shape[1]))  # highest rail per ξ window
+        xi_max_cells(self._HT, self._HT_max, ir.reshape(len(xs), nk), tr.reshape(len(xs), nk), k0, xi2, R2, on, any_on,
                      np.ascontiguousarray(drop_lo.T), np.ascontiguousarray(drop_hi.T), self.r0, U, KS)
         out = self._cells_row(U, KS, on)
         return self._patches(xs, y_ws, out)
