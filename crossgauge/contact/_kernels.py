@@ -182,23 +182,44 @@ def _row_maxima(u, r, ny, no_rail_half, depth, buf):
 
 
 @njit(cache=True)
+def merge_maxima(u, r, idx, n, merge_n, prominence):
+    """The merge loop of `ContactSearch._maxima` on the n candidate indices idx (in
+    place) of row r of u (mm): while two adjacent ones are closer than merge_n samples
+    or their dip is shallower than `prominence` mm, drop the lower (the left on ties
+    is kept), first pair first. Returns the new count."""
+    changed = True
+    while changed and n > 1:
+        changed = False
+        for k in range(n - 1):
+            a, b = idx[k], idx[k + 1]
+            dip = u[r, a]
+            for jj in range(a, b + 1):
+                dip = min(dip, u[r, jj])
+            if (b - a) < merge_n or min(u[r, a], u[r, b]) - dip < prominence:
+                for q in range(k + 1 if u[r, a] >= u[r, b] else k, n - 1):
+                    idx[q] = idx[q + 1]
+                n -= 1
+                changed = True
+                break
+    return n
+
+
+@njit(cache=True)
 def cell_maxima(u, row_ok, no_rail_half, depth, merge_n, prominence):
-    """Candidate patches of every cell row of u (rows, ny) mm, as `ContactSearch._maxima`
-    before its merge loop: (row, j) of the local maxima within `depth` mm of the row's
-    highest (rows with row_ok False have none), and per row whether two adjacent ones
-    are closer than merge_n samples or separated by a dip shallower than `prominence`
-    mm (that row needs the merge loop)."""
+    """The separate local maxima of every cell row of u (rows, ny) mm, as
+    `ContactSearch._maxima`: local maxima within `depth` mm of the row's highest, then
+    merged (merge_maxima); rows with row_ok False have none. Returns (row, j) arrays,
+    by row then j."""
     rows, ny = u.shape
     buf = np.empty(ny, dtype=np.int64)
     cap = max(4 * rows, 16)  # grown by doubling (a few patches per cell)
     out_r = np.empty(cap, dtype=np.int64)
     out_j = np.empty(cap, dtype=np.int64)
-    merge = np.zeros(rows, dtype=np.bool_)
     p = 0
     for r in range(rows):
         if not row_ok[r]:
             continue
-        n = _row_maxima(u, r, ny, no_rail_half, depth, buf)
+        n = merge_maxima(u, r, buf, _row_maxima(u, r, ny, no_rail_half, depth, buf), merge_n, prominence)
         if p + n > cap:
             cap = 2 * (p + n)
             new_r, new_j = np.empty(cap, dtype=np.int64), np.empty(cap, dtype=np.int64)
@@ -207,14 +228,7 @@ def cell_maxima(u, row_ok, no_rail_half, depth, merge_n, prominence):
         for q in range(n):
             out_r[p], out_j[p] = r, buf[q]
             p += 1
-            if q > 0:
-                a, b = buf[q - 1], buf[q]
-                dip = u[r, a]
-                for jj in range(a, b + 1):
-                    dip = min(dip, u[r, jj])
-                if (b - a) < merge_n or min(u[r, a], u[r, b]) - dip < prominence:
-                    merge[r] = True
-    return out_r[:p].copy(), out_j[:p].copy(), merge
+    return out_r[:p].copy(), out_j[:p].copy()
 
 
 @njit(cache=True)

@@ -830,26 +830,12 @@ class ContactSearch:
 
     def _cells_row(self, u, kst, on) -> dict:
         """Separate local maxima of u (cells, ny) per cell (row r = ix·m + iy, on (m, ny)
-        the wheel's columns for each y_w), as `_maxima` finds them: neighbour test,
-        depth filter and the merge test in a numba kernel, the merge loop
-        (order-dependent, rare) in Python only for the cells that need it."""
+        the wheel's columns for each y_w), as `_maxima` finds them (numba kernel)."""
         from ._kernels import cell_maxima
 
         m, ny = on.shape
-        n_on = on.sum(axis=1)
-        iy, j, merge = cell_maxima(u, np.tile(n_on >= 3, len(u) // m), _NO_RAIL / 2, DEPTH_MAX_MM,
-                                   self.merge_mm / self.ds, PROMINENCE_MM)
-        if merge.any():
-            drop_rows = np.nonzero(merge)[0]
-            keep = ~merge[iy]
-            new_iy, new_j = [iy[keep]], [j[keep]]
-            for r in drop_rows:
-                jj = self._maxima_merge(u[r], [int(q) for q in j[iy == r]])
-                new_iy.append(np.full(len(jj), r, dtype=iy.dtype))
-                new_j.append(np.asarray(jj, dtype=j.dtype))
-            iy, j = np.concatenate(new_iy), np.concatenate(new_j)
-            o = np.lexsort((j, iy))
-            iy, j = iy[o], j[o]
+        iy, j = cell_maxima(u, np.tile(on.sum(axis=1) >= 3, len(u) // m), _NO_RAIL / 2, DEPTH_MAX_MM,
+                            self.merge_mm / self.ds, PROMINENCE_MM)
         # the cell's own lateral range (the wheel's profile): neighbours for the parabola
         jlo = np.argmax(on, axis=1)  # per y_w
         jhi = ny - 1 - np.argmax(on[:, ::-1], axis=1)
@@ -862,18 +848,12 @@ class ContactSearch:
 
     def _maxima_merge(self, u, idx):
         """The merge loop of `_maxima` on candidate indices idx (after the depth filter)."""
-        merge_n = self.merge_mm / self.ds
-        changed = True
-        while changed and len(idx) > 1:
-            changed = False
-            for k in range(len(idx) - 1):
-                a, b = idx[k], idx[k + 1]
-                dip = u[a:b + 1].min()
-                if (b - a) < merge_n or min(u[a], u[b]) - dip < PROMINENCE_MM:
-                    idx.pop(k + 1 if u[a] >= u[b] else k)
-                    changed = True
-                    break
-        return idx
+        from ._kernels import merge_maxima
+
+        buf = np.asarray(idx, dtype=np.int64)
+        n = merge_maxima(np.asarray(u, dtype=float)[None, :], 0, buf, len(buf), self.merge_mm / self.ds,
+                         PROMINENCE_MM)
+        return [int(q) for q in buf[:n]]
 
     def _rail_at(self, x, yq):
         """Rail z (mm) at frame x (n,) mm and lateral yq (n, q) mm: the sampled field,
