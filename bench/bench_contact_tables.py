@@ -12,6 +12,8 @@ Grids (2 patch slots: wing rail, nose):
 The bar of issue 4 is 2 s per design and wheel. The machine is shared (2 cores, other
 CPU-heavy jobs): the load average is printed with the timings; compare versions back to
 back, not against numbers from another time.
+The search kernels are numba functions cached on disk (crossgauge/contact/_kernels.py):
+the one-off compile and the per-process imports show on the "first build" line.
 """
 
 import math
@@ -68,7 +70,11 @@ def main(argv):
     c = load_crossing(ROOT / "optimisation" / "ref.json")
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} "
           "(shared with other jobs: timings are under that load)")
+    t0 = time.perf_counter()
     build_contact_table(c, "S1002", np.array([0.0, 5.0]), np.array([0.0]))  # imports, caches
+    print(f"first build in this process (2 cells): {time.perf_counter() - t0:.2f} s: imports "
+          "(scipy.signal ~1 s), numba kernels loaded from their cache or, the first time, "
+          "compiled (NUMBA_CACHE_DIR=<empty dir> to time a compile); not in the timings below")
     tab = None
     for label, grid in (("optimiser", optimiser_grid), ("simulate", simulate_grid)):
         xg, yg = grid(c)

@@ -778,10 +778,10 @@ class ContactSearch:
         """All potential patches for every axle x in `xs` and wheelset y_w in `y_ws`.
 
         The same search as `search` (module docstring), done for whole rows of cells at
-        once with numpy. Returns a dict of flat arrays over the patches found, each
-        patch with its cell: "ix", "iy" (indices into xs, y_ws) and the `ContactPoint`
-        fields. Patches of one cell are in increasing lateral order, as `search` gives
-        them.
+        once (numba kernels in _kernels.py for the loops, numpy for the rest). Returns a
+        dict of flat arrays over the patches found, each patch with its cell: "ix", "iy"
+        (indices into xs, y_ws) and the `ContactPoint` fields. Patches of one cell are
+        in increasing lateral order, as `search` gives them.
 
         Speed: in a column y_j, T(ξ) − T(0) = D(ξ) − drop_R(ξ) with D the rail's rise
         at x_a + ξ over its height at the axle and drop_R(ξ) = R − sqrt(R² − ξ²) the
@@ -794,7 +794,8 @@ class ContactSearch:
         (the first on ties, as argmax) and so the tables are those of the full search
         (tests/test_contact_tables.py compares with `search_row`, which evaluates every
         ξ). The bounds and the maximisation run per column in a numba kernel
-        (_kernels.xi_max_cells), which never forms the (rows, ξ, columns) arrays.
+        (_kernels.xi_max_cells), which never forms the (rows, ξ, columns) arrays and
+        skips the ξ beyond which the circle drops more than the rail rises in the window.
         """
         from ._kernels import window_max, xi_max_cells  # numba: imported only where used
 

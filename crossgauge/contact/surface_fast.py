@@ -8,7 +8,8 @@ that do not depend on x, so the heights are those of `section(x, max_step).heigh
 up to rounding (tests/test_contact_tables.py checks 1e-9 mm):
 
 * wing rails: `head.outline(z_bottom, max_step)` depends on z_bottom only through its
-  two foot points, so the outline is built once and its feet are moved per x;
+  two foot points, so the outline is built once and its feet are moved per x (the
+  lookups on it: a numba kernel with np.interp's operations, _kernels.wing_heights);
 * nose: the clamped cubic B-spline with fixed knots is a fixed basis matrix times the
   6 control points, so the 801-point lift and the n-point top are matrix products;
 * slice sets: the linear interpolation between the bracketing slices, as `section`.
