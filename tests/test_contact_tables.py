@@ -146,11 +146,13 @@ def test_fast_heights_equal_slices(testbank):
 
 
 @pytest.mark.parametrize("wheel", ["S1002", "HIT-standin"])
-def test_vectorised_build_equals_per_cell_search(ref, wheel):
+@pytest.mark.parametrize("x_shift", [0.0, 0.37])
+def test_vectorised_build_equals_per_cell_search(ref, wheel, x_shift):
     """build_contact_table (all cells at once, with the ξ pruning) agrees with the
     per-cell search (every ξ, one ContactPoint at a time) on every field and cell,
-    over the wing-rail bend, the throat, the transfer and the full nose."""
-    xg = np.array([-1200.0, -700.0, -250.0, -40.0, 0.0, 95.0, 240.0, 385.0, 520.0, 900.0, 1300.0])
+    over the wing-rail bend, the throat, the transfer and the full nose; axles on the
+    1 mm rail sampling (tables) and between its rows (interpolated, x_shift mm)."""
+    xg = np.array([-1200.0, -700.0, -250.0, -40.0, 0.0, 95.0, 240.0, 385.0, 520.0, 900.0, 1300.0]) + x_shift
     yg = np.array([-11.5, -4.0, -0.5, 0.0, 2.5, 7.0, 11.0])
     tab = build_contact_table(ref, wheel, xg, yg)
     surf = rail_surface(ref)
@@ -167,6 +169,18 @@ def test_vectorised_build_equals_per_cell_search(ref, wheel):
                 assert tab.valid[i, j, s] == p.valid
                 n_cmp += 1
     assert n_cmp > 100
+
+
+def test_window_max_kernel():
+    """_kernels.window_max (the ξ-range bound of the search) equals the brute-force
+    sliding maximum, for windows shorter than, equal to and longer than a block."""
+    from crossgauge.contact._kernels import window_max
+
+    rng = np.random.default_rng(1)
+    a = rng.normal(size=(3, 47))
+    for w in (1, 2, 5, 46, 47):
+        ref_max = np.array([[a[j, i:i + w].max() for i in range(47 - w + 1)] for j in range(3)])
+        assert np.array_equal(window_max(a, w), ref_max)
 
 
 def test_vectorised_fill_equals_per_row_fill():
