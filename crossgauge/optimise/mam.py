@@ -3,11 +3,12 @@
 A sequence of approximate sub-problems, each in a box-shaped sub-region (the "move
 limits") of the scaled design space ``u in [0, 1]^n`` (``u = (x - lb) / (ub - lb)``):
 
-1. plan of experiments: the points already evaluated inside the box are re-used; new
-   points are added (greedy maximin among seeded random candidates, the RNG seeded by
-   ``(options.seed, iteration)``, so the plan is a deterministic function of the state)
-   until the box holds ``max(n + 2, ceil(plan_factor (n + 1)))`` points and the points
-   span the box (full-rank linear design), at least ``min_new_points`` new ones;
+1. plan of experiments: the points already evaluated inside the box, and around it within
+   the box scaled by ``fit_region``, are re-used; new points are added in the box (greedy
+   maximin among seeded random candidates, the RNG seeded by ``(options.seed,
+   iteration)``, so the plan is a deterministic function of the state) until these hold
+   ``max(n + 2, ceil(plan_factor (n + 1)))`` points and the in-box points span the box
+   (full-rank linear design), at least ``min_new_points`` new ones;
 2. the objective and every constraint are approximated by weighted least squares over
    intrinsically linear forms, the form chosen per response by weighted leave-one-out
    cross-validation error (:mod:`crossgauge.optimise.approximation`); point weights
@@ -80,8 +81,12 @@ class MAMOptions:
     quadratic form ((n+1)(n+2)/2 + 1): curved valleys need curvature."""
     min_new_points: int = 0
     """New plan points per iteration at least (besides the sub-problem optimum)."""
+    fit_region: float = 3.0
+    """Earlier points within the box scaled by this factor about its centre (per variable,
+    >= 1) are fitted and count towards the plan: fewer new points per move (noisy
+    Rosenbrock 1e-3: 139 -> 80 evaluations to 1 %, with quality_bad 1.0)."""
     max_fit_points: int | None = None
-    """Fit on at most this many in-box points nearest to the best (None: max(8, 4(n+1)))."""
+    """Fit on at most this many fit-region points nearest to the best (None: max(8, 4(n+1)))."""
     forms: tuple[str, ...] = FORMS
     """Approximation forms tried per response (see approximation.FORMS), tie order."""
     weight_distance: float = 1.0
@@ -93,8 +98,9 @@ class MAMOptions:
     quality_good: float = 0.05
     """Approximation error at the new point <= this is 'good' (relative objective error
     |f~ - f| / max(|f|, ptp f over fit points), absolute error of the g's, the larger)."""
-    quality_bad: float = 0.6
-    """Approximation error > this is 'bad' (box shrinks)."""
+    quality_bad: float = 1.0
+    """Approximation error > this is 'bad' (box shrinks). 1.0, not 0.6: with points from
+    around the box the fit is smoother and a fair error does not call for halving it."""
     shrink_bad: float = 0.5
     """Box size factor after a bad approximation or a failed evaluation."""
     shrink_inside: float = 0.85
@@ -328,7 +334,7 @@ def _box(centre, size):
 
 
 def _span_ok(pts, lo, size):
-    if len(pts) < pts[0].size + 1:
+    if len(pts) < lo.size + 1:
         return False
     t = (np.asarray(pts) - lo) / size
     X = np.hstack([np.ones((len(pts), 1)), t])
@@ -336,13 +342,19 @@ def _span_ok(pts, lo, size):
     return s[-1] > 1e-3 * s[0]
 
 
-def _plan(existing, lo, size, n_new_min, n_want, rng, n_max):
-    """Greedy maximin new points in the box; returns a list of (n,) scaled points."""
+def _plan(existing, n_inbox, lo, size, n_new_min, n_want, rng, n_max):
+    """Greedy maximin new points in the box; returns a list of (n,) scaled points.
+
+    existing: the re-used points, the first n_inbox of them inside the box (the others in
+    the fit region around it); the plan ends when there are n_want points in all and the
+    in-box ones span the box."""
     n = lo.size
     cand = lo + rng.random((max(64, 40 * n), n)) * size
     pts = [np.asarray(p) for p in existing]
+    box_pts = pts[:n_inbox]
     new = []
-    while len(new) < n_max and (len(new) < n_new_min or len(pts) < n_want or not _span_ok(pts, lo, size)):
+    while len(new) < n_max and (len(new) < n_new_min or len(pts) < n_want
+                                or not _span_ok(box_pts, lo, size)):
         if pts:
             d = np.min(np.linalg.norm((cand[:, None, :] - np.asarray(pts)[None]) / size, axis=2), axis=1)
             j = int(np.argmax(d))
@@ -350,10 +362,28 @@ def _plan(existing, lo, size, n_new_min, n_want, rng, n_max):
             j = 0
         new.append(cand[j].copy())
         pts.append(cand[j].copy())
+        box_pts.append(cand[j].copy())
         cand = np.delete(cand, j, axis=0)
         if len(cand) == 0:
             break
     return new
+
+
+def _near_points(run, lo, size, region):
+    """Indices of the ok points inside the box [lo, lo + size], and of those outside it
+    but within the fit region (the box scaled by ``region`` about its centre)."""
+    tol = 1e-12
+    c = lo + size / 2
+    inbox, near = [], []
+    for i, r in enumerate(run.records):
+        if r["status"] != "ok":
+            continue
+        a = np.abs(run.U[i] - c)
+        if np.all(a <= size / 2 + tol):
+            inbox.append(i)
+        elif np.all(a <= region * size / 2 + tol):
+            near.append(i)
+    return inbox, near
 
 
 def _solve_sub(fa, gas, lo, size, starts, method):
@@ -501,26 +531,25 @@ def _mam(run: _Run, x0, opts: MAMOptions) -> MAMResult:
             break
         lo, hi = _box(centre, size)
         sz = hi - lo
-        tol = 1e-12
-        inbox = [i for i, r in enumerate(run.records)
-                 if r["status"] == "ok" and np.all(run.U[i] >= lo - tol) and np.all(run.U[i] <= hi + tol)]
+        inbox, near = _near_points(run, lo, sz, opts.fit_region)
         rng = np.random.default_rng([opts.seed, k])
-        new = _plan([run.U[i] for i in inbox], lo, sz, opts.min_new_points, n_want, rng, remaining - 1)
+        new = _plan([run.U[i] for i in inbox + near], len(inbox), lo, sz, opts.min_new_points, n_want,
+                    rng, remaining - 1)
         if new:
             run.evaluate(new, k, "plan")
         if len(run.records) >= opts.max_evals:
             message = "evaluation budget (max_evals) spent"
             break
         ib = _best_index(run, opts.feas_tol)
-        inbox = [i for i, r in enumerate(run.records)
-                 if r["status"] == "ok" and np.all(run.U[i] >= lo - tol) and np.all(run.U[i] <= hi + tol)]
+        inbox, near = _near_points(run, lo, sz, opts.fit_region)
         if ib is None or not inbox:
             # nothing evaluated successfully yet: shrink around the start and try again
             size = np.maximum(size * opts.shrink_bad, 1e-12)
             continue
         ub_best = run.U[ib]
-        dist = [np.linalg.norm((run.U[i] - ub_best) / sz) for i in inbox]
-        fit = [inbox[j] for j in np.argsort(dist, kind="stable")[:max_fit]]
+        cand = inbox + near
+        dist = [np.linalg.norm((run.U[i] - ub_best) / sz) for i in cand]
+        fit = [cand[j] for j in np.argsort(dist, kind="stable")[:max_fit]]
         Uf = np.array([run.U[i] for i in fit])
         d = np.linalg.norm((Uf - ub_best) / sz, axis=1)
         viol = np.array([max(0.0, _maxg(run.records[i]) - 1.0) for i in fit])
