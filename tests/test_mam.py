@@ -188,3 +188,33 @@ def test_dask_local_cluster_same_result():
 def test_user_errors(x0, bounds):
     with pytest.raises(CrossgaugeError):
         minimize_mam(lambda x: float(np.sum(x)), x0, bounds)
+
+
+def test_quadratic_form_recovers_exact_quadratic():
+    # y = 1 + 2 t1 - 3 t2 + 0.5 t1^2 - 1.5 t1 t2 + 4 t2^2 in local t = (u - c) / s: the
+    # weighted least-squares fit must return these coefficients (basis 1, t, t_i t_j i<=j)
+    from crossgauge.optimise.approximation import fit_response
+
+    rng = np.random.default_rng(7)
+    c, s = np.array([0.4, 0.6]), np.array([0.2, 0.3])
+    u = c + (rng.random((9, 2)) - 0.5) * s
+    t = (u - c) / s
+    y = 1 + 2 * t[:, 0] - 3 * t[:, 1] + 0.5 * t[:, 0] ** 2 - 1.5 * t[:, 0] * t[:, 1] + 4 * t[:, 1] ** 2
+    a = fit_response(u, y, rng.random(9) + 0.5, c, s, np.ones(2), np.ones(2), ("linear", "quadratic"))
+    assert a.form == "quadratic" and a.cv
+    np.testing.assert_allclose(a.coef, [1, 2, -3, 0.5, -1.5, 4], atol=1e-9)
+    # gradient against the analytic one at a point, d/du = (d/dt) / s
+    u0 = np.array([0.45, 0.5])
+    t0 = (u0 - c) / s
+    g = np.array([2 + t0[0] - 1.5 * t0[1], -3 - 1.5 * t0[0] + 8 * t0[1]]) / s
+    np.testing.assert_allclose(a.grad(u0), g, rtol=1e-9)
+
+
+def test_fit_region_reuses_points_around_the_box():
+    # re-using the points around the box needs fewer new plan points per iteration
+    p = Rosenbrock(2)
+    per_iter = {}
+    for region in (1.0, 3.0):
+        r = minimize_mam(p, p.x0, p.bounds, options=MAMOptions(max_evals=60, fit_region=region))
+        per_iter[region] = sum(h["kind"] == "plan" for h in r.history) / r.nit
+    assert per_iter[3.0] < 0.7 * per_iter[1.0], per_iter
