@@ -25,14 +25,16 @@ peers at a time. Evaluations at an x already in the shipped history are served f
 ``--robustness DIR``: the full robustness table (ref, opt1, opt2; both wheels; irr_1 and
 irr_2) written by crossgauge.optimise.robustness into DIR.
 
-Measured 2026-12-16 on the 2-core machine under load from other jobs (load average 4-7),
-so wall times are not representative:
-  analytic problems (942 s, niced): Rosenbrock 1e-3: MAM 139/135/142, Nelder-Mead 109 (x3),
-  others not reached -> MAM 1.28x the best peer, NOT at most half; Rosenbrock 1e-2: MAM
-  not reached (Nelder-Mead 1 seed of 3); cantilever 1e-3: MAM -/342/286, no peer reached.
+Measured 2026-12-16 on the 2-core machine shared with other jobs (niced):
+  analytic problems (122 s, load ~1-2), MAM with fit_region 3 and quality_bad 1.0:
+  Rosenbrock 1e-3: MAM 77/80/81, Nelder-Mead 109 (x3), others not reached -> MAM 0.73x the
+  best peer, NOT at most half; Rosenbrock 1e-2: MAM -/-/93, Nelder-Mead -/-/135 (neither
+  in most seeds); cantilever 1e-3: MAM 245/124/125, no peer reached. Before (in-box
+  points only, quality_bad 0.6): 139/135/142, -/-/-, -/342/286.
   opt1 (``--only-opt1 --opt1 8``, 292 s): best known feasible F0 0.7246 (COBYLA), target
   0.7319: MAM 27 (of its 30), COBYLA 8 (of 8), COBYQA, Nelder-Mead, SLSQP-FD not reached in
-  8 -> MAM NOT at most half of the best peer on opt1 either.
+  8 -> MAM NOT at most half of the best peer on opt1 either. The shipped opt1 run predates
+  fit_region / quality_bad 1.0 (it was made with fit_region 1, quality_bad 0.6).
 """
 
 from __future__ import annotations
