@@ -8,9 +8,8 @@ design files (nothing is read back from the optimiser's own summaries):
   (the damage module's own flags, not the optimiser's constraint functions);
 * opt2 lies nowhere above opt1: exact section heights (ParametricCrossing.exact_height,
   the B-spline root-found per y) on a grid offset from the optimiser's own;
-* robustness (a subset; the full table is in bench/bench_optimisers.py --robustness and
-  optimisation/robustness/): lower maximum pressure than ref under irr_1, zone in band
-  (opt1's HIT-standin zone under irr_1 is 2 mm outside: a strict xfail records it).
+* robustness, the full table (both wheels, irr_1 and irr_2): lower maximum pressure
+  than ref, zone in band.
 Plus problem-file validation and resuming a history without repeating an evaluation.
 """
 
@@ -134,45 +133,34 @@ def test_opt2_nowhere_above_opt1_exact_sections():
 
 
 # --------------------------------------------------------------------------- robustness
-def test_robustness_subset(tmp_path):
-    """opt1 and opt2 against ref under irr_1 for the HIT stand-in (the heavier-weighted
-    wheel); written files well-formed. The other wheel and irr_2: bench."""
-    from crossgauge.optimise.crossing import load_problem
+def test_robustness_table(tmp_path):
+    """The paper's Figures 21-22 check on the shipped designs: ref, opt1 and opt2 under
+    irr_1 and irr_2 for both wheels. Every optimised case keeps a lower maximum pressure
+    than ref's under the same wheel and irregularity, and its location (from TP) inside
+    the design's band; the written files are well-formed and not overwritten."""
     from crossgauge.optimise.robustness import robustness
 
-    grid = load_problem(OPT / "opt1.toml").grid  # vertical dip: the optimisation's tables suffice
     out = tmp_path / "rob"
+    # the command's own grid (y -4..4 mm: irr_2 moves the wheelset laterally)
     data = robustness([OPT / "ref.json", OPT / "opt1.json", OPT / "opt2.json"], out,
-                      wheels=("HIT-standin",), irregularities=("irr_1",), grid=grid)
-    rows = {r["design"]: r for r in data["rows"]}
-    for n in ("opt1", "opt2"):
-        assert rows[n]["max_pressure_mpa"] < rows["ref"]["max_pressure_mpa"], rows
-    lo, hi = BANDS["opt2"]
-    assert lo <= rows["opt2"]["max_pressure_x_mm"] <= hi and rows["opt2"]["in_band"] is True
-    ROBUST_FAILURES["opt1 HIT-standin irr_1"] = rows["opt1"]
+                      wheels=("S1002", "HIT-standin"), irregularities=("irr_1", "irr_2"))
+    rows = {(r["design"], r["wheel"], r["irregularity"]): r for r in data["rows"]}
+    assert len(rows) == 12
+    for (name, wheel, irr), r in rows.items():
+        if name == "ref":
+            continue
+        assert r["max_pressure_mpa"] < rows[("ref", wheel, irr)]["max_pressure_mpa"], r
+        lo, hi = BANDS[name]
+        assert lo <= r["max_pressure_x_mm"] <= hi and r["in_band"] is True, r
     assert sorted(p.name for p in out.iterdir()) == ["max_pressure.png", "max_pressure_location.png",
                                                       "robustness.csv", "robustness.json"]
     with open(out / "robustness.csv") as fh:
         r = list(csv.DictReader(fh))
     assert list(r[0]) == ["design", "wheel", "irregularity", "max_pressure_mpa", "max_pressure_x_mm", "in_band"]
-    assert len(r) == 3
+    assert len(r) == 12
     assert json.loads((out / "robustness.json").read_text())["rows"] == data["rows"]
     with pytest.raises(CrossgaugeError):  # not overwritten without force
-        robustness([OPT / "ref.json"], out, wheels=("HIT-standin",), irregularities=("irr_1",), grid=grid)
-
-
-ROBUST_FAILURES: dict = {}
-
-
-@pytest.mark.xfail(strict=True, reason="known: under irr_1 opt1's HIT-standin maximum moves to the second "
-                   "nose peak at ~452 mm, 2 mm behind the 250-450 mm band (nominal 394 mm); the opt1 "
-                   "problem constrains the nominal passage only")
-def test_robustness_opt1_hit_irr1_zone_in_band():
-    r = ROBUST_FAILURES.get("opt1 HIT-standin irr_1")
-    if r is None:
-        pytest.skip("needs test_robustness_subset (run the whole file)")
-    lo, hi = BANDS["opt1"]
-    assert lo <= r["max_pressure_x_mm"] <= hi, r
+        robustness([OPT / "ref.json"], out, wheels=("HIT-standin",), irregularities=("irr_1",))
 
 
 # --------------------------------------------------------------------------- problem files
@@ -191,18 +179,18 @@ def _write_problem(tmp_path, edit=None, text=None):
 
 @pytest.mark.parametrize("edit, words", [
     ([("x1 = [-6.0, -1.5]", "x1 = [-1.5, -6.0]")], "x1"),
-    ([("x4 = [0.0, 6.0]", 'x4 = "wide"')], "x4"),
+    ([("x4 = [3.0, 6.0]", 'x4 = "wide"')], "x4"),
     ([("x2 = [-0.8, 0.5]", "x2 = [0.1, 0.5]")], "x2"),  # start design outside the limits
     ([('wheels = ["S1002", "HIT-standin"]', 'wheels = ["S1002", "NOPE"]')], "NOPE"),
     ([("S1002 = 0.25", "S1002 = 2.5")], "S1002"),
     ([("from_mm = 250.0", "from_mm = 460.0")], "band"),
     ([("margin_mm = 10.0", "margin_mm = 10.0\nwidth = 3")], "width"),
     ([("speeds_kmh = [140.0]", "speeds_kmh = [-5]")], "speeds_kmh"),
-    ([("\nmax_evals = 30", "\nmax_evalz = 30")], "max_evalz"),
+    ([("\nmax_evals = 60", "\nmax_evalz = 60")], "max_evalz"),
     ([("dy_mm = 0.5", "dy_mm = 0.0")], "grid"),
     ([('start_design = ' + json.dumps(str(OPT / "ref.json")), 'start_design = "missing.json"')], "start_design"),
     ([("[weights]", "[weights\n")], "TOML"),
-    ([("margin_mm = 10.0", "margin_mm = 10.0\npeak_margin = 0.9")], "peak_margin"),
+    ([("peak_margin = 0.03", "peak_margin = 0.9")], "peak_margin"),
 ])
 def test_problem_file_errors_are_one_line(tmp_path, edit, words):
     from crossgauge.optimise.crossing import load_problem
@@ -269,7 +257,7 @@ class _FakeEval:
 def test_resume_does_not_repeat_evaluations(tmp_path, monkeypatch):
     import crossgauge.optimise.crossing as oc
 
-    p = _write_problem(tmp_path, edit=[("\nmax_evals = 30", "\nmax_evals = 12")])
+    p = _write_problem(tmp_path, edit=[("\nmax_evals = 60", "\nmax_evals = 12")])
     # uninterrupted run
     full = _FakeEval()
     monkeypatch.setattr(oc, "evaluate_design", full)
@@ -300,9 +288,8 @@ def test_resume_does_not_repeat_evaluations(tmp_path, monkeypatch):
 def test_peak_margin_adds_one_constraint_per_case(tmp_path):
     from crossgauge.optimise.crossing import constraint_names, load_problem
 
-    plain = load_problem(_write_problem(tmp_path))
-    p = _write_problem(tmp_path, [("margin_mm = 10.0", "margin_mm = 10.0\npeak_margin = 0.05")])
-    prob = load_problem(p)
+    plain = load_problem(_write_problem(tmp_path, [("\npeak_margin = 0.03", "")]))
+    prob = load_problem(_write_problem(tmp_path))  # opt1.toml: 3 %
     extra = [n for n in constraint_names(prob) if n not in constraint_names(plain)]
-    assert prob.peak_margin == 0.05 and plain.peak_margin is None
+    assert prob.peak_margin == 0.03 and plain.peak_margin is None
     assert extra == [f"{w}@140:peak_outside" for w in ("S1002", "HIT-standin")]

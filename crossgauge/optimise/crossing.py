@@ -27,11 +27,11 @@ speed):
 * ``danger``: max contact angle / danger angle (60 deg, crossgauge.damage) <= 1.
 * ``peak_outside`` (optional, with ``[band] peak_margin`` m): the highest nose pressure
   outside the band <= (1 - m) x the maximum nose pressure, so that the fatigue zone does
-  not jump out of the band under a track irregularity. Measured: with m = 0.05 opt1
-  becomes robust (F0 0.749; S1002 3221 MPa at 387 mm, HIT-standin 3650 MPa at 357 mm,
-  every other peak >= 7 % lower) but with a lower wing-rail raise (2.1 mm), which opt2
-  may not exceed: opt2 then cannot reach its 450-650 mm band by grinding (best 426/443
-  mm). The shipped problems leave it off.
+  not jump out of the band under a track irregularity. opt1.toml uses m = 0.03: without
+  it the optimum had a second peak 0.4 % below the maximum, 2 mm behind the band, where
+  the zone jumped under irr_1. With it alone the optimiser lowered the wing-rail raise
+  to 2.1 mm, which opt2 (ground from opt1) may not exceed and then cannot reach its band,
+  so opt1.toml also keeps the raise at or above the reference's 3 mm.
 Geometric, per design:
 * ``rise_II_III``, ``rise_III_IV``, ``rise_IV_V``: the nose rises (monotone; the design
   validation would reject a fall): g = 1 - slope/0.001 + ... i.e. g = 1 + (s_min - s)/0.01.
