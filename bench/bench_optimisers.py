@@ -26,7 +26,12 @@ peers at a time. Evaluations at an x already in the shipped history are served f
 irr_2) written by crossgauge.optimise.robustness into DIR.
 
 Measured 2026-12-16 on the 2-core machine shared with other jobs (niced):
-  analytic problems (122 s, load ~1-2), MAM with fit_region 3 and quality_bad 1.0:
+  analytic problems (148 s), MAM with quadratic_bias 0.2 (n <= 3: the quadratic form unless
+  another's CV error is 5x lower): Rosenbrock 1e-3: MAM 63/68/62, Nelder-Mead 109 (x3) ->
+  0.58x the best peer, NOT at most half; Rosenbrock 1e-2: MAM -/-/- (was -/-/93; it stops
+  on a small box early, true f 0.055/0.032/0.134 vs 0.175/0.050/0.010 before), Nelder-Mead
+  -/-/135; cantilever 1e-3: MAM 245/124/125 (n = 10: unchanged), no peer reached.
+  Before quadratic_bias, MAM with fit_region 3 and quality_bad 1.0 (122 s, load ~1-2):
   Rosenbrock 1e-3: MAM 77/80/81, Nelder-Mead 109 (x3), others not reached -> MAM 0.73x the
   best peer, NOT at most half; Rosenbrock 1e-2: MAM -/-/93, Nelder-Mead -/-/135 (neither
   in most seeds); cantilever 1e-3: MAM 245/124/125, no peer reached. Before (in-box

@@ -218,3 +218,31 @@ def test_fit_region_reuses_points_around_the_box():
         r = minimize_mam(p, p.x0, p.bounds, options=MAMOptions(max_evals=60, fit_region=region))
         per_iter[region] = sum(h["kind"] == "plan" for h in r.history) / r.nit
     assert per_iter[3.0] < 0.7 * per_iter[1.0], per_iter
+
+
+def test_quadratic_bias_reaches_noisy_rosenbrock_optimum_sooner():
+    # noisy Rosenbrock (1e-3): with the bias towards the quadratic (default 0.2) the
+    # analytic optimum f* = 0 is reached to 0.01 (true f) within 70 evaluations (77 with
+    # plain selection, quadratic_bias=1.0). Selection: a nearly linear response gives the
+    # linear form by plain PRESS, the quadratic (which contains it, same gradient) with
+    # the bias
+    from crossgauge.optimise.approximation import fit_response
+
+    p = Rosenbrock(2, noise=1e-3, seed=0)
+    true_f = []
+
+    def f(x):
+        true_f.append(p.exact(x))
+        return p(x)
+
+    minimize_mam(f, p.x0, p.bounds, options=MAMOptions(max_evals=70))
+    assert min(true_f) - p.f_opt <= 0.01, min(true_f)
+    rng = np.random.default_rng(1)
+    c, s = np.array([0.5, 0.5]), np.array([0.2, 0.2])
+    u = c + (rng.random((10, 2)) - 0.5) * s
+    y = 1 + 2 * u[:, 0] - u[:, 1] + 1e-3 * rng.standard_normal(10)
+    assert fit_response(u, y, np.ones(10), c, s, np.ones(2), np.ones(2), ("linear", "quadratic"),
+                        quadratic_bias=1.0).form == "linear"
+    a = fit_response(u, y, np.ones(10), c, s, np.ones(2), np.ones(2), ("linear", "quadratic"),
+                     quadratic_bias=0.2)
+    assert a.form == "quadratic" and abs(a.grad(c)[0] - 2) < 0.1

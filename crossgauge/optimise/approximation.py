@@ -45,7 +45,9 @@ original response units, ``sqrt(sum w_i (y_i - yhat_(-i))^2 / sum w_i)``, where
 ``yhat_(-i)`` is the prediction at point i of the form fitted without point i (computed
 exactly from the hat matrix, no refits: ``z_i - e_i / (1 - h_ii)``, back-transformed). A
 form is only a candidate if there are at least ``ncoef + 1`` points and its design matrix
-has full rank; ties go to the earlier (simpler) form in the table. If no form can be
+has full rank; ties go to the earlier (simpler) form in the table. With
+``quadratic_bias`` < 1, a non-quadratic form beats a candidate quadratic only if its error
+is below ``quadratic_bias`` times the quadratic's (few points make PRESS unreliable). If no form can be
 cross-validated (too few points), the linear form is used with its plain weighted
 residual as its error (minimum-norm solution if under-determined).
 """
@@ -201,21 +203,24 @@ def fit_response(
     alpha: np.ndarray,
     gamma: np.ndarray,
     forms: tuple[str, ...] = FORMS,
+    quadratic_bias: float = 1.0,
 ) -> Approximation:
     """Fit every candidate form to one response and return the best one.
 
     u: shape (m, n), scaled points; y: shape (m,), response values (finite); w: shape
     (m,), non-negative point weights; centre, size: shape (n,), the box (scaled units,
     size > 0); alpha, gamma: shape (n,), from :func:`positive_map`. ``forms``: names
-    to try, in tie-breaking order. Returns the :class:`Approximation` with the
-    smallest weighted LOO-CV error (see the module docstring).
+    to try, in tie-breaking order. ``quadratic_bias`` in (0, 1]: the other forms' errors
+    are divided by it when the quadratic is a candidate (1: plain comparison). Returns the
+    :class:`Approximation` with the smallest (so biased) weighted LOO-CV error (see the
+    module docstring).
     """
     u = np.asarray(u, float)
     y = np.asarray(y, float)
     w = np.asarray(w, float)
     m, n = u.shape
     wsum = float(np.sum(w))
-    best: Approximation | None = None
+    fits: list[Approximation] = []
     for form in forms:
         ncoef = _n_coef(form, n)
         if m < ncoef + 1:
@@ -255,8 +260,14 @@ def fit_response(
         if not np.all(np.isfinite(y_loo)):
             continue
         err = float(np.sqrt(np.sum(w * (y - y_loo) ** 2) / wsum))
-        if best is None or err < best.error * (1 - 1e-12):
-            best = Approximation(form, coef, shift, err, True, centre, size, alpha, gamma)
+        fits.append(Approximation(form, coef, shift, err, True, centre, size, alpha, gamma))
+    has_quad = any(a.form == "quadratic" for a in fits)
+    best: Approximation | None = None
+    best_e = np.inf
+    for a in fits:
+        e = a.error if (a.form == "quadratic" or not has_quad) else a.error / quadratic_bias
+        if best is None or e < best_e * (1 - 1e-12):
+            best, best_e = a, e
     if best is not None:
         return best
     # too few points for cross-validation: linear, plain residual, minimum-norm

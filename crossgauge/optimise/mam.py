@@ -11,7 +11,8 @@ limits") of the scaled design space ``u in [0, 1]^n`` (``u = (x - lb) / (ub - lb
    (full-rank linear design), at least ``min_new_points`` new ones;
 2. the objective and every constraint are approximated by weighted least squares over
    intrinsically linear forms, the form chosen per response by weighted leave-one-out
-   cross-validation error (:mod:`crossgauge.optimise.approximation`); point weights
+   cross-validation error, biased towards the quadratic for small n (``quadratic_bias``)
+   (:mod:`crossgauge.optimise.approximation`); point weights
    favour points near the current best and feasible points;
 3. the approximate sub-problem (minimise f~ subject to g~_j <= 1 inside the box) is
    solved by scipy SLSQP (or trust-constr) from several starts; if it has no feasible
@@ -79,6 +80,11 @@ class MAMOptions:
     quadratic_plan_max_n: int = 3
     """For n <= this (and 'quadratic' in forms), plan enough in-box points to fit the full
     quadratic form ((n+1)(n+2)/2 + 1): curved valleys need curvature."""
+    quadratic_bias: float = 0.2
+    """For n <= quadratic_plan_max_n, another form replaces the quadratic only if its CV
+    error is below this times the quadratic's: with ~7-10 points PRESS often picked a
+    linear/inverse/exponential form whose optimum was far off (noisy Rosenbrock 1e-3
+    77/80/81 -> 63/68/62; 1.0: plain selection)."""
     min_new_points: int = 0
     """New plan points per iteration at least (besides the sub-problem optimum)."""
     fit_region: float = 3.0
@@ -517,6 +523,7 @@ def _mam(run: _Run, x0, opts: MAMOptions) -> MAMResult:
     if "quadratic" in opts.forms and n <= opts.quadratic_plan_max_n:
         n_want = max(n_want, (n + 1) * (n + 2) // 2 + 1)
     max_fit = opts.max_fit_points or max(8, 4 * (n + 1))
+    qbias = opts.quadratic_bias if n <= opts.quadratic_plan_max_n else 1.0
     u0 = np.clip((x0 - lb) / (ub - lb), 0.0, 1.0)
     run.evaluate([u0], 0, "start")
     size = np.full(n, float(opts.initial_box))
@@ -557,10 +564,10 @@ def _mam(run: _Run, x0, opts: MAMOptions) -> MAMResult:
         w = np.maximum(w / w.max(), 1e-3)  # floor keeps far points from vanishing (rank)
         cb = lo + sz / 2
         yf = np.array([run.records[i]["f"] for i in fit])
-        fa = fit_response(Uf, yf, w, cb, sz, alpha, gamma, opts.forms)
+        fa = fit_response(Uf, yf, w, cb, sz, alpha, gamma, opts.forms, qbias)
         m = run.m or 0
         G = np.array([run.records[i]["g"] for i in fit]).reshape(len(fit), m)
-        gas = [fit_response(Uf, G[:, j], w, cb, sz, alpha, gamma, opts.forms) for j in range(m)]
+        gas = [fit_response(Uf, G[:, j], w, cb, sz, alpha, gamma, opts.forms, qbias) for j in range(m)]
         srng = np.random.default_rng([opts.seed, k, 1])
         starts = [np.clip((ub_best - lo) / sz, 0, 1), np.full(n, 0.5)]
         starts += [srng.random(n) for _ in range(max(0, opts.n_starts - 2))]
