@@ -19,7 +19,7 @@ history ``optimisation/opt1.history.jsonl``), target ``f <= 1.01 f_best``, feasi
 ``max g <= 1 + 1e-3``. All methods work in the scaled variables u = (x - lb)/(ub - lb) in
 [0, 1]^4 (MAM scales internally), from ref. MAM's row is its shipped run (the same
 deterministic algorithm and problem: replayed from the history, no simulation); each peer
-gets BUDGET distinct evaluations (one evaluation = both wheels simulated, ~25 s CPU), two
+gets BUDGET distinct evaluations (one evaluation = both wheels simulated, ~1 s CPU), two
 peers at a time. Evaluations at an x already in the shipped history are served from it
 (they still count). Nelder-Mead: exact L1 penalty with P = 10 (g is normalised, F0 ~ 1).
 ``--robustness DIR``: the full robustness table (ref, opt1, opt2; both wheels; irr_1 and
@@ -36,10 +36,12 @@ Measured 2026-12-16 on the 2-core machine shared with other jobs (niced):
   best peer, NOT at most half; Rosenbrock 1e-2: MAM -/-/93, Nelder-Mead -/-/135 (neither
   in most seeds); cantilever 1e-3: MAM 245/124/125, no peer reached. Before (in-box
   points only, quality_bad 0.6): 139/135/142, -/-/-, -/342/286.
-  opt1 (``--only-opt1 --opt1 8``, 292 s): best known feasible F0 0.7246 (COBYLA), target
-  0.7319: MAM 27 (of its 30), COBYLA 8 (of 8), COBYQA, Nelder-Mead, SLSQP-FD not reached in
-  8 -> MAM NOT at most half of the best peer on opt1 either. The shipped opt1 run predates
-  fit_region / quality_bad 1.0 (it was made with fit_region 1, quality_bad 0.6).
+  opt1 as shipped now (peak_margin 0.03, raise >= 3 mm, MAM with fit_region 3, 60
+  evaluations; ``--only-opt1 --opt1 60``, 236 s, one evaluation ~1 s CPU since the compiled
+  model): best known feasible F0 0.7035 (Nelder-Mead), target 0.7105: MAM 39 (of its 60,
+  best 0.7071), COBYQA 13 (0.7054), COBYLA 17 (0.7068), Nelder-Mead 31 (0.7035), SLSQP-FD
+  not reached (its finite differences see no change) -> MAM NOT at most half of the best
+  peer on opt1: 3x COBYQA's evaluations.
 """
 
 from __future__ import annotations
