@@ -96,7 +96,6 @@ def _c2m(tmp_path, pts, verts, faces):
 def test_signed_distance_against_cloudcompare(ref, tmp_path):
     """The same scan-like points and the same design mesh: CloudCompare's C2M (positive
     on the side the triangle normals face, i.e. outside) against ours."""
-    from crossgauge.geometry.solid import mesh_arrays
     from crossgauge.scan.synth import sample_surface
     from crossgauge.scan.wear import validate_wear
 
@@ -119,4 +118,3 @@ def test_signed_distance_against_cloudcompare(ref, tmp_path):
     # sign convention: the batter (material missing) is negative for both
     m = (pts[:, 0] > 420) & (pts[:, 0] < 480) & (pts[:, 1] > 12) & (pts[:, 1] < 18)
     assert np.median(ours[m]) < -0.9 and np.median(cc[m]) < -0.9
-    del mesh_arrays
