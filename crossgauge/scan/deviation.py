@@ -122,7 +122,6 @@ class DesignSurface:
         # slope of the design surface, used to keep vertical measures to the running
         # surface (steep faces are read by the normal distance only)
         gzx, gzy = np.gradient(np.nan_to_num(self.gz, nan=self.floor_z), self.dx, self.dy)
-        self.gzx, self.gzy = gzx, gzy
         self.slope = np.hypot(gzx, gzy)
         self._gz_flat = np.ascontiguousarray(self.gz).ravel()  # for scalar gathers
         # Where the height field may answer the normal distance (see `closest`): nodes
