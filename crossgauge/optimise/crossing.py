@@ -453,14 +453,29 @@ def grindability(design, parent, dx=10.0, dy=0.5, nose_from_mm=None) -> dict:
 
     xs, ys = _grind_grid(parent, dx, dy)
     z = surface_grid(ParametricCrossing(design), xs, ys, nose_from_mm)
-    zp = surface_grid(ParametricCrossing(parent), xs, ys, nose_from_mm)
-    diff = zp - z
+    diff = _parent_surface(parent, xs, ys, dx, dy, nose_from_mm) - z
     return {"min_clearance_mm": float(diff.min()), "max_above_mm": float(max(0.0, -diff.min())),
             "max_removal_mm": float(diff.max()),
             "volume_mm3": float(np.clip(diff, 0.0, None).sum() * dx * dy),
             "grid": {"dx_mm": dx, "dy_mm": dy, "nx": len(xs), "ny": len(ys), "nose_from_mm": nose_from_mm,
                      "x_from_mm": float(xs[0]), "x_to_mm": float(xs[-1]),
                      "y_from_mm": float(ys[0]), "y_to_mm": float(ys[-1])}}
+
+
+_PARENT_Z: dict = {}  # per process: (parent hash, dx, dy, nose_from_mm) -> its surface grid
+
+
+def _parent_surface(parent, xs, ys, dx, dy, nose_from_mm):
+    """The parent's surface on its grinding grid: the same for every candidate, computed
+    once per process (about half the cost of a grindability check)."""
+    from crossgauge.geometry import ParametricCrossing
+
+    k = (parent.hash, dx, dy, nose_from_mm)
+    if k not in _PARENT_Z:
+        if len(_PARENT_Z) > 4:
+            _PARENT_Z.clear()
+        _PARENT_Z[k] = surface_grid(ParametricCrossing(parent), xs, ys, nose_from_mm)
+    return _PARENT_Z[k]
 
 
 # --------------------------------------------------------------------------- evaluation
