@@ -511,10 +511,9 @@ def _case_metrics(result, problem, s_ref=None, w_ref=None) -> dict:
     return out
 
 
-def _simulate_case(crossing, wheel, speed, problem, sc, irregularity=None, grid=None):
+def _simulate_case(crossing, wheel, speed, grid, sc, irregularity=None):
     from crossgauge.dynamics import simulate
 
-    grid = grid or problem.grid
     tabs = design_tables(crossing, wheel, grid, sc.r0 * 1000.0)
     res = simulate(crossing, wheel, speed_kmh=speed, scenario=sc, irregularity=irregularity, table=tabs)
     lat = np.asarray(res.lateral_mm)
@@ -551,7 +550,7 @@ def evaluate_design(problem: CrossingProblem, design, reference: dict | None = N
     wsum = sum(problem.case_weight(w) for w, _ in problem.cases)
     for w, v in problem.cases:
         tag = f"{w}@{v:g}"
-        res = _simulate_case(cr, w, v, problem, sc)
+        res = _simulate_case(cr, w, v, problem.grid, sc)
         s_ref = w_ref = None
         if reference is not None:
             s_ref = reference["cases"][tag]["max_pressure_mpa"]

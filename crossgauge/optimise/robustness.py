@@ -45,7 +45,6 @@ def _grid():
                      y_min_mm=-4.0, y_max_mm=4.0, dy_mm=0.5)
 
 
-
 def _row(design, wheel, irr, summary, band, ref_p):
     p = float(summary.max_pressure_mpa)
     xm = float(summary.max_pressure_x_mm)
@@ -124,12 +123,6 @@ def robustness(design_paths: list, out_dir, wheels=("S1002", "HIT-standin"),
     bands = dict(DEFAULT_BANDS)
     bands.update({k: tuple(v) for k, v in (band_mm or {}).items()})
     sc = load_scenario(None).with_(speed=float(speed_kmh) / 3.6)
-
-    class _P:  # the part of a CrossingProblem _simulate_case needs
-        pass
-
-    pr = _P()
-    pr.grid = grid
     rows, first_p = [], {}
     total = len(designs) * len(wheels) * len(irregularities)
     done = 0
@@ -140,7 +133,7 @@ def robustness(design_paths: list, out_dir, wheels=("S1002", "HIT-standin"),
             for irr in irregularities:
                 done += 1
                 say(f"robustness {done}/{total}: {d.name}, {w}, {irr}, {speed_kmh:g} km/h")
-                res = _simulate_case(cr, w, float(speed_kmh), pr, sc, irregularity=irr, grid=grid)
+                res = _simulate_case(cr, w, float(speed_kmh), grid, sc, irregularity=irr)
                 s = evaluate(res, fatigue_band=band)
                 ref_p = first_p.setdefault((w, irr), float(s.max_pressure_mpa))
                 rows.append(_row(d.name, w, irr, s, band, ref_p))
