@@ -66,9 +66,9 @@ def _parametric_grid(crossing, gx: np.ndarray, dy: float):
     tip = np.flatnonzero(gx >= crossing.x_tip)
     tip_left = gz[tip[0]].copy() if len(tip) else None  # the tip section without the nose
     # the nose: dense in t near the side faces, where the curve turns fastest
-    t = 0.5 * (1.0 - np.cos(np.linspace(0.0, np.pi, 4001)))
+    t = crossing._nose_params(4001)
     B = BSpline.design_matrix(t, KNOTS, 3).toarray()  # (nt, 6)
-    for i in np.flatnonzero(gx >= crossing.x_tip):
+    for i in tip:
         P = crossing.nose_control_points(float(gx[i]))
         cy, cz = B @ P[:, 0], B @ P[:, 1]
         w = float(crossing.nose_width(gx[i]))
