@@ -18,7 +18,6 @@ from __future__ import annotations
 import csv
 import json
 import math
-import shutil
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -35,24 +34,25 @@ BANDS = {"opt1": (250.0, 450.0), "opt2": (450.0, 650.0)}
 # --------------------------------------------------------------------------- shipped designs
 @pytest.fixture(scope="module")
 def evaluated():
-    """ref, opt1, opt2 evaluated for both wheels at 140 km/h on opt1's problem grid
-    (the objective normalised by ref), in two processes."""
+    """ref, then opt1 and opt2 against it (their KS aggregates with ref's peaks as S_ref,
+    as the objective defines), for both wheels at 140 km/h on opt1's problem grid, in two
+    processes."""
     from concurrent.futures import ProcessPoolExecutor
 
     with ProcessPoolExecutor(max_workers=2) as ex:
-        futs = {n: ex.submit(_evaluate, n) for n in ("ref", "opt1", "opt2")}
-        raw = {n: f.result() for n, f in futs.items()}
+        raw = {"ref": ex.submit(_evaluate, "ref").result()}
+        futs = {n: ex.submit(_evaluate, n, raw["ref"]) for n in ("opt1", "opt2")}
+        raw.update({n: f.result() for n, f in futs.items()})
     return raw
 
 
-def _evaluate(name):
+def _evaluate(name, reference=None):
     from crossgauge.geometry import load_design
     from crossgauge.optimise.crossing import load_problem, evaluate_design
 
     prob = load_problem(OPT / "opt1.toml")
     d = load_design(OPT / f"{name}.json")
-    out = evaluate_design(prob, d, None)
-    return out
+    return evaluate_design(prob, d, reference)
 
 
 def _objective(ev, ref):
