@@ -16,6 +16,8 @@ depth from the running surface z = 0 to the lowest measured bin.
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from .grinding import group_median
@@ -42,12 +44,9 @@ def station_profile(pts: np.ndarray, dz: np.ndarray, x_s: float, crossing, *,
     # the largest of a hundred single-point bins would read the noise (3 sigma) as a void
     st = np.vstack([np.roll(med, -1), med, np.roll(med, 1)])
     st[0, -1] = st[2, 0] = np.nan
-    with np.errstate(all="ignore"):
-        import warnings
-
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            sm = np.nanmedian(st, axis=0)
+    with warnings.catch_warnings():  # all-NaN columns (no bin measured): NaN, no warning
+        warnings.simplefilter("ignore", RuntimeWarning)
+        sm = np.nanmedian(st, axis=0)
     med = np.where(np.isfinite(med), sm, np.nan)
     return yb, sec.height(yb), med
 
