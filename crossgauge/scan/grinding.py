@@ -33,7 +33,7 @@ class Maps:
     grind: np.ndarray
     missing: np.ndarray
     cell_area: float
-    dz_smooth: np.ndarray | None = None  # window mean of dz over 3 x 3 cells (6 x 3 mm)
+    dz_smooth: np.ndarray  # window mean of dz over 3 x 3 cells (6 x 3 mm)
 
 
 def group_median(keys: np.ndarray, values: np.ndarray, n: int) -> np.ndarray:
@@ -128,7 +128,7 @@ def volumes(m: Maps) -> dict:
     out = {"grind_volume_mm3": float(np.nansum(m.grind) * m.cell_area),
            "missing_volume_mm3": float(np.nansum(m.missing) * m.cell_area),
            "covered_area_mm2": float(np.isfinite(m.dz).sum() * m.cell_area)}
-    sm = m.dz if m.dz_smooth is None else m.dz_smooth
+    sm = m.dz_smooth
     for key, a in (("grind", np.clip(sm, 0, None)), ("missing", np.clip(-sm, 0, None))):
         if np.isfinite(a).any() and np.nanmax(a) > 0:
             k = np.unravel_index(np.nanargmax(a), a.shape)
@@ -143,7 +143,7 @@ def volumes(m: Maps) -> dict:
 def unreachable_zones(m: Maps, tol_mm: float) -> list[dict]:
     """x ranges (mm) where material is missing by more than tol_mm: grinding cannot reach
     the target there (it needs weld build-up first)."""
-    miss = np.clip(-(m.dz if m.dz_smooth is None else m.dz_smooth), 0, None)
+    miss = np.clip(-m.dz_smooth, 0, None)
     miss = np.where(np.isfinite(miss), miss, 0.0)
     bad = miss.max(axis=1) > tol_mm
     zones = []
