@@ -802,8 +802,8 @@ def optimise_problem(problem_path, output_json=None, workers=None, scheduler=Non
     ref_design = load_design(prob.reference_design)
     say(f"{prob.name}: evaluating the reference design {ref_design.name}")
     ref = evaluate_design(prob, ref_design, None, keep_results=True)
-    start = load_design(prob.start_design)
     obj = CrossingObjective(prob, ref)
+    start = obj.start
     opts = MAMOptions(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in prob.mam.items()})
     say(f"{prob.name}: MAM from {start.name} x0 = {list(start.variables)}, budget {opts.max_evals}")
     with make_executor(workers, scheduler) as ex:
@@ -816,9 +816,10 @@ def optimise_problem(problem_path, output_json=None, workers=None, scheduler=Non
     if not math.isfinite(res.fun):
         raise CrossgaugeError(f"{prob.name}: no successful evaluation ({res.message}); see {hist}")
     say(f"{prob.name}: {res.message}; re-simulating the optimum")
-    best = evaluate_design(prob, candidate_design(prob, start, res.x), ref, keep_results=True)
     x = [float(v) for v in res.x]
-    data = candidate_design(prob, start, x).to_dict()
+    cand = candidate_design(prob, start, x)
+    best = evaluate_design(prob, cand, ref, keep_results=True)
+    data = cand.to_dict()
     data["name"] = prob.name
     data["description"] = (f"{prob.name}: MAM optimum of {Path(prob.source).name} from {start.name} "
                            f"(fatigue band {prob.band[0]:g}-{prob.band[1]:g} mm from TP).")
