@@ -48,6 +48,7 @@ from __future__ import annotations
 
 import time
 import warnings
+from pathlib import Path
 
 import numpy as np
 from scipy.optimize import minimize
@@ -124,7 +125,7 @@ def run_mam(p, budget):
     return c.hit, len(c.seen)
 
 
-OPT = __import__("pathlib").Path(__file__).resolve().parents[1] / "optimisation"
+OPT = Path(__file__).resolve().parents[1] / "optimisation"
 
 
 class _Opt1Scaled:
