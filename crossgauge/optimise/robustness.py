@@ -79,7 +79,7 @@ def _plots(rows, designs, wheels, irrs, out):
             ax.bar(np.arange(len(cases)) + (j - (len(designs) - 1) / 2) * wbar, vals, wbar,
                    color=colors[j % len(colors)], label=d)
         if key == "max_pressure_x_mm":
-            for (lo, hi), c in (((250, 450), "tab:blue"), ((450, 650), "tab:red")):
+            for (lo, hi), c in ((DEFAULT_BANDS["opt1"], "tab:blue"), (DEFAULT_BANDS["opt2"], "tab:red")):
                 ax.axhspan(lo, hi, color=c, alpha=0.08)
         ax.set_xticks(np.arange(len(cases)), [f"{w}\n{i}" for w, i in cases], fontsize=8)
         ax.set_ylabel(ylab)
