@@ -323,10 +323,6 @@ def load_problem(path) -> CrossingProblem:
     mam = d.get("mam", {})
     from crossgauge.optimise.mam import MAMOptions
     _keys(mam, set(MAMOptions.__dataclass_fields__), src, "mam")
-    try:
-        MAMOptions(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in mam.items()})
-    except Exception as e:  # pragma: no cover - dataclass accepts anything
-        _err(src, f"[mam] {e}")
     for k, v in mam.items():
         if isinstance(v, bool) or not isinstance(v, (int, float, str, list)):
             _err(src, f"[mam] {k} = {v!r} has the wrong type")
