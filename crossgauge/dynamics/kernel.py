@@ -9,8 +9,8 @@ reference: tests/test_dynamics.py checks derivatives and whole passages against 
 
 Units are SI as in the model (m, N, s, rad), table fields packed as in
 `model.PreparedTable` (per patch `K` fields, `_Z`... below). numba compiles on first use
-and caches the machine code beside this file (`cache=True`; ~10-30 s once per checkout
-and numba version, then ~0.5 s to load); `warm_up()` does it up front.
+and caches the machine code beside this file (`cache=True`; measured 11-13 s once per
+checkout and numba version, then loaded in well under a second).
 """
 
 from __future__ import annotations
@@ -20,11 +20,12 @@ import math
 import numpy as np
 from numba import njit
 
+# packed fields per patch, as model.PreparedTable lays them out
+from crossgauge.dynamics.model import (_A1, _B1, _C11, _C22, _C23, _CH, _G, _K as K, _PRES, _R,
+                                       _SW, _VAL, _XC, _YR, _Z, _ZMM)
+
 __all__ = ["PARAMS", "pack_params", "rhs", "integrate", "N_REC"]
 
-# packed fields per patch (model.PreparedTable), SI where they enter the dynamics
-K = 16
-_Z, _G, _R, _CH, _A1, _B1, _C11, _C22, _C23, _PRES, _VAL, _XC, _YR, _ZR, _SW, _ZMM = range(K)
 #: recorded signals per patch: N, Fx, Fy, xi, eta, phi, a, b, gamma, z_touch (mm),
 #: y_rail, x_contact, s_wheel (mm), present, valid
 N_REC = 15

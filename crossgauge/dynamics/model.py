@@ -80,7 +80,8 @@ N_STATE = 21
 #: opposite wheel's stock-rail contact.
 PATCH_NAMES = ("wing", "nose", "stock")
 
-# packed fields per patch, in this order (SI where it enters the dynamics)
+# packed fields per patch, in this order (SI where it enters the dynamics). kernel.py
+# compiles these in and numba's cache does not see a change here: touch kernel.py too.
 _K = 16
 _Z, _G, _R, _CH, _A1, _B1, _C11, _C22, _C23, _PRES, _VAL, _XC, _YR, _ZR, _SW, _ZMM = range(_K)
 

@@ -87,8 +87,9 @@ def crossing_tables(crossing, wheel, sc: Scenario, cache_dir=CACHE_DIR, progress
     from crossgauge.contact.tables import (build_contact_table, cached_table, plain_rail_table,
                                            table_cache_key)
 
+    sliced = getattr(crossing, "kind", "") != "parametric"
     x0, x1 = crossing.x_extent
-    if x_range_mm is not None and getattr(crossing, "kind", "") != "parametric":
+    if x_range_mm is not None and sliced:
         x0, x1 = max(x0, float(x_range_mm[0])), min(x1, float(x_range_mm[1]))
         if x1 <= x0:
             from crossgauge.dynamics.scenario import ScenarioError
@@ -102,7 +103,6 @@ def crossing_tables(crossing, wheel, sc: Scenario, cache_dir=CACHE_DIR, progress
     # slice-set tables changed meaning (frame from the set's gauge line, nose slot by the
     # part at the gauge line): a version tag keeps older cached files from being reused;
     # design keys are unchanged (their tables are identical), so caches stay valid
-    sliced = getattr(crossing, "kind", "") != "parametric"
     key_c = table_cache_key(crossing.hash, wname, xg, yg, r0, 2, "slices/2" if sliced else "")
     key_p = table_cache_key("plain-54E1-1:40", wname, np.array([0.0]), yg, r0, 1)
     return (cached_table(cache, key_c, lambda: build_contact_table(crossing, wheel, xg, yg, r0=r0,
