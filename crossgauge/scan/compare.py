@@ -91,8 +91,8 @@ def _stations_from(crossing, templates_manifest):
             except (OSError, ValueError):
                 man = None
         try:
-            ents = man["templates"]
-            [(e["id"], float(e["x_mm"]), e["bands_mm"]) for e in ents]
+            stations = [(e["id"], float(e["x_mm"]), [tuple(b) for b in e["bands_mm"]])
+                        for e in man["templates"]]
         except (KeyError, TypeError, ValueError):
             raise CrossgaugeError(f"{p}: not a readable templates manifest.json: give the "
                                   "manifest of a make-templates folder") from None
@@ -101,7 +101,7 @@ def _stations_from(crossing, templates_manifest):
             raise TemplatesMismatchError(
                 f"{p}: templates are for design {d.get('name')!r} ({d['hash']}), not "
                 f"{crossing.name!r} ({crossing.hash}): make templates for this design")
-        return [(e["id"], float(e["x_mm"]), [tuple(b) for b in e["bands_mm"]]) for e in ents]
+        return stations
     from ..templates import build_plates, load_device
     from ..templates.device import default_device_path
 
