@@ -17,7 +17,7 @@ import numpy as np
 from .._io import check_output_dir, staged_dir
 from ..errors import CrossgaugeError
 from .deviation import design_surface
-from .grinding import build_maps, plan_passes, unreachable_zones, volumes
+from .grinding import build_maps, group_median, plan_passes, unreachable_zones, volumes
 from .io import detect_units, is_profile_set, read_profile_set, read_scan
 from .register import register
 from .stations import measure_station, station_profile
@@ -179,10 +179,8 @@ def compare(scan_path, crossing, out_dir, templates_manifest=None, options=None,
     key = cx * (int((surf.gy[-1] - surf.gy[0]) / 3.0) + 2) + cy
     fin = np.isfinite(dz)
     # the points are cropped to the design's footprint: the keys are bounded, no unique
-    from .grinding import group_median as _gm
-
     key = np.clip(key, 0, None)
-    cmed = _gm(key[fin], dz[fin], int(key.max()) + 1 if len(key) else 1)[key]
+    cmed = group_median(key[fin], dz[fin], int(key.max()) + 1 if len(key) else 1)[key]
     good = ~fin | (np.abs(dz - cmed) <= opt.outlier_gate_mm)
     n_out += int((~good).sum())
     pts, dn, dz = pts[good], dn[good], dz[good]
