@@ -142,10 +142,10 @@ def compare(scan_path, crossing, out_dir, templates_manifest=None, options=None,
     opt = options or CompareOptions()
     say = progress or (lambda m: None)
     check_output_dir(Path(out_dir), force)
-    surf = design_surface(crossing)
     stations = _stations_from(crossing, templates_manifest)
     if is_profile_set(scan_path):
         return _compare_profiles(scan_path, crossing, out_dir, stations, opt, force, say)
+    surf = design_surface(crossing)
     say("reading the scan")
     cloud = read_scan(scan_path)
     scale, units_note = detect_units(cloud.points, opt.units)
