@@ -210,7 +210,7 @@ def compare_cmd(
     scan: Path = typer.Argument(..., help="Point cloud (.ply .pcd .xyz .pts .csv) or a folder of profiles (.csv, .ban)."),
     design: Path = typer.Option(..., "--design", help="Target design JSON or slice set."),
     templates: Optional[Path] = typer.Option(None, "--templates",
-                                             help="manifest.json of a template package [default: the crossing's default device]."),
+                                             help="A template package folder or its manifest.json [default: the crossing's default device]."),
     output: Optional[Path] = typer.Option(None, "-o", "--output",
                                           help="Report folder [default: out/compare-<scan>]."),
     units: Optional[str] = typer.Option(None, "--units", help="Scan units mm or m [default: from the extent]."),
@@ -231,8 +231,6 @@ def compare_cmd(
 
     Example: crossgauge compare samples/scans/ref_worn.ply --design optimisation/ref.json -o out/worn
     """
-    import json
-
     import numpy as np
 
     from .geometry import load_crossing
@@ -256,14 +254,7 @@ def compare_cmd(
                          units=units, init=T0, landmarks=lm, plots=plots)
     crossing = load_crossing(design)
     out = output or Path("out") / f"compare-{scan.stem}"
-    manifest = None
-    if templates is not None:
-        try:
-            manifest = json.loads(templates.read_text())
-        except (OSError, ValueError) as err:
-            raise CrossgaugeError(f"--templates {templates}: not a readable manifest.json ({err}); "
-                                  f"give the manifest.json of a make-templates package") from None
-    report = compare(scan, crossing, out, templates_manifest=manifest, options=opt, force=force,
+    report = compare(scan, crossing, out, templates_manifest=templates, options=opt, force=force,
                      progress=_progress())
     reg, s = report["registration"], report["summary"]
     ok = bool(s["within_tolerance"])

@@ -108,6 +108,7 @@ def test_contact_command_reports_every_patch_as_json():
     (["compare", "{tmp}/empty.ply", "--design", REF, "-o", "{tmp}/rep"], "empty.ply"),
     (["compare", "{tmp}/empty.ply", "--design", REF, "--units", "ft"], "ft"),
     (["optimise", "{tmp}/problem.toml"], "problem.toml"),
+    (["compare", "{tmp}/empty.ply", "--design", REF, "--templates", "{tmp}/problem.toml"], "problem.toml"),
 ])
 def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, args, names):
     (tmp_path / "empty.ply").write_bytes(b"")
