@@ -183,10 +183,37 @@ def test_window_max_kernel():
         assert np.array_equal(window_max(a, w), ref_max)
 
 
+def _fill_absent_per_row(arr, present):
+    """Reference fill, in place and row by row: each absent cell of a slot takes the
+    nearest present cell's value along y (ties: lower y); rows with nothing copy the
+    nearest row that has something (ties: lower x); slots never present are zero."""
+    nx, ny, P = arr.shape
+    for p in range(P):
+        a, m = arr[:, :, p], present[:, :, p]
+        if not m.any():
+            a[:] = 0.0
+            continue
+        # along y within each x row
+        rows_with = m.any(axis=1)
+        jj = np.arange(ny)
+        for i in np.nonzero(rows_with)[0]:
+            idx = np.nonzero(m[i])[0]
+            nearest = idx[np.clip(np.searchsorted(idx, jj), 0, len(idx) - 1)]
+            left = idx[np.clip(np.searchsorted(idx, jj) - 1, 0, len(idx) - 1)]
+            pick = np.where(np.abs(left - jj) <= np.abs(nearest - jj), left, nearest)
+            a[i] = a[i, pick]
+        # rows with nothing: copy the nearest row that has something
+        idx = np.nonzero(rows_with)[0]
+        for i in np.nonzero(~rows_with)[0]:
+            k = idx[np.argmin(np.abs(idx - i))]
+            a[i] = a[k]
+
+
 def test_vectorised_fill_equals_per_row_fill():
-    """_fill_absent_all (one index map for all fields) fills exactly as the per-row
-    _fill_absent, on random presence patterns with empty rows and empty slots."""
-    from crossgauge.contact.tables import _fill_absent, _fill_absent_all
+    """_fill_absent_all (one index map for all fields) fills exactly as the plain
+    per-row nearest-cell search, on random presence patterns with empty rows and empty
+    slots."""
+    from crossgauge.contact.tables import _fill_absent_all
 
     rng = np.random.default_rng(0)
     for trial in range(300):
@@ -196,6 +223,6 @@ def test_vectorised_fill_equals_per_row_fill():
             pr[rng.integers(0, nx)] = False
         a = rng.random((nx, ny, 2))
         d = {"f": a.copy()}
-        _fill_absent(a, pr)
+        _fill_absent_per_row(a, pr)
         _fill_absent_all(d, pr, ["f"])
         assert np.array_equal(a, d["f"])

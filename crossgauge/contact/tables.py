@@ -62,6 +62,7 @@ from __future__ import annotations
 import hashlib
 import io
 import json
+import os
 import time
 import zipfile
 from dataclasses import dataclass, field
@@ -111,9 +112,6 @@ def cached_table(cache_dir, key: str, build) -> "ContactTable":
     """The table `key` from the .npz cache in `cache_dir`, or `build()` it and store it
     (written to a per-process temporary and renamed, so parallel workers never read half a
     file). A damaged file is rebuilt; a read-only cache only costs the rebuild next time."""
-    import os
-    from pathlib import Path
-
     f = Path(cache_dir) / f"{key}.npz"
     if f.exists():
         try:
@@ -279,33 +277,8 @@ def _json_default(o):
     raise TypeError(f"not JSON-serialisable: {type(o)}")
 
 
-def _fill_absent(arr: np.ndarray, present: np.ndarray) -> None:
-    """In place: copy into absent cells of each slot the nearest present cell's value
-    (along y first, then along x), so interpolation next to a boundary stays finite."""
-    nx, ny, P = arr.shape
-    for p in range(P):
-        a, m = arr[:, :, p], present[:, :, p]
-        if not m.any():
-            a[:] = 0.0
-            continue
-        # along y within each x row
-        rows_with = m.any(axis=1)
-        jj = np.arange(ny)
-        for i in np.nonzero(rows_with)[0]:
-            idx = np.nonzero(m[i])[0]
-            nearest = idx[np.clip(np.searchsorted(idx, jj), 0, len(idx) - 1)]
-            left = idx[np.clip(np.searchsorted(idx, jj) - 1, 0, len(idx) - 1)]
-            pick = np.where(np.abs(left - jj) <= np.abs(nearest - jj), left, nearest)
-            a[i] = a[i, pick]
-        # rows with nothing: copy the nearest row that has something
-        idx = np.nonzero(rows_with)[0]
-        for i in np.nonzero(~rows_with)[0]:
-            k = idx[np.argmin(np.abs(idx - i))]
-            a[i] = a[k]
-
-
 def _nearest_index(mask: np.ndarray) -> np.ndarray:
-    """For a 2-D boolean mask (rows, n): per row and position j the index `_fill_absent`
+    """For a 2-D boolean mask (rows, n): per row and position j the index an absent cell
     copies from, the nearest True position (ties: the lower one); j itself where True.
     Rows without any True get −1."""
     rows, n = mask.shape
@@ -321,10 +294,12 @@ def _nearest_index(mask: np.ndarray) -> np.ndarray:
 
 
 def _fill_absent_all(arrs: dict, present: np.ndarray, names) -> None:
-    """`_fill_absent` for several fields of the same slots at once: the source cell of
-    every absent cell depends on `present` only, so it is found once (vectorised: the
-    nearest present cell along y in the row, ties to the lower y; rows with nothing take
-    the nearest row that has something, ties to the lower x)."""
+    """In place: copy into absent cells of each slot the nearest present cell's value
+    (along y first, then along x), so interpolation next to a boundary stays finite; for
+    several fields of the same slots at once: the source cell of every absent cell
+    depends on `present` only, so it is found once (the nearest present cell along y in
+    the row, ties to the lower y; rows with nothing take the nearest row that has
+    something, ties to the lower x). Slots never present are zero."""
     nx, ny, P = present.shape
     for p in range(P):
         m = present[:, :, p]
@@ -340,27 +315,6 @@ def _fill_absent_all(arrs: dict, present: np.ndarray, names) -> None:
         for n in names:
             a = arrs[n][:, :, p]
             a[:] = a[src_i, src_j]
-
-
-def _assemble(x_grid, y_grid, cells, max_patches, meta) -> ContactTable:
-    """cells[i][j] = list of (slot, ContactPoint) -> ContactTable."""
-    nx, ny, P = len(x_grid), len(y_grid), max_patches
-    arrs = {n: np.zeros((nx, ny, P)) for n in FIELDS}
-    valid = np.zeros((nx, ny, P), dtype=bool)
-    present = np.zeros((nx, ny, P), dtype=bool)
-    for i in range(nx):
-        for j in range(ny):
-            for slot, c in cells[i][j]:
-                present[i, j, slot] = True
-                valid[i, j, slot] = c.valid
-                for n in FIELDS:
-                    arrs[n][i, j, slot] = getattr(c, n)
-    for n in FIELDS:
-        if n != "z_touch":
-            _fill_absent(arrs[n], present)
-    arrs["z_touch"][~present] = Z_ABSENT
-    return ContactTable(x_grid=np.asarray(x_grid, dtype=float), y_grid=np.asarray(y_grid, dtype=float),
-                        valid=valid, present=present, meta=meta, **arrs)
 
 
 def _check_grid(name, g):
@@ -396,37 +350,25 @@ def build_contact_table(crossing, wheel, x_grid_mm, y_grid_mm, r0=460.0, max_pat
                        x_range=(xg[0], xg[-1]), **search_kw)
     nx, ny, P = len(xg), len(yg), int(max_patches)
     n_dropped = 0
-    if hasattr(surf, "assign_slots_arrays"):
-        # whole rows of cells at once (ContactSearch.search_cells); chunks of x rows keep
-        # the patch arrays small and let `progress` report
-        arrs = {n: np.zeros((nx, ny, P)) for n in FIELDS}
-        valid = np.zeros((nx, ny, P), dtype=bool)
-        present = np.zeros((nx, ny, P), dtype=bool)
-        chunk = max(1, min(nx, 32))
-        for i0 in range(0, nx, chunk):
-            i1 = min(nx, i0 + chunk)
-            pts = cs.search_cells(xg[i0:i1], yg)
-            slot, dropped = surf.assign_slots_arrays(pts, P)
-            n_dropped += dropped
-            sel = slot >= 0
-            I, J, K = pts["ix"][sel] + i0, pts["iy"][sel], slot[sel]
-            present[I, J, K] = True
-            valid[I, J, K] = pts["flags"][sel] == 0
-            for n in FIELDS:
-                arrs[n][I, J, K] = pts[n][sel]
-            if progress is not None:
-                progress(i1, nx)
-    else:
-        cells = []
-        for i, xa in enumerate(xg):
-            row = []
-            for pts in cs.search_row(float(xa), yg):
-                slots, dropped = surf.assign_slots(pts, max_patches)
-                n_dropped += dropped
-                row.append(slots)
-            cells.append(row)
-            if progress is not None:
-                progress(i + 1, len(xg))
+    # whole rows of cells at once (ContactSearch.search_cells); chunks of x rows keep the
+    # patch arrays small and let `progress` report
+    arrs = {n: np.zeros((nx, ny, P)) for n in FIELDS}
+    valid = np.zeros((nx, ny, P), dtype=bool)
+    present = np.zeros((nx, ny, P), dtype=bool)
+    chunk = max(1, min(nx, 32))
+    for i0 in range(0, nx, chunk):
+        i1 = min(nx, i0 + chunk)
+        pts = cs.search_cells(xg[i0:i1], yg)
+        slot, dropped = surf.assign_slots_arrays(pts, P)
+        n_dropped += dropped
+        sel = slot >= 0
+        I, J, K = pts["ix"][sel] + i0, pts["iy"][sel], slot[sel]
+        present[I, J, K] = True
+        valid[I, J, K] = pts["flags"][sel] == 0
+        for n in FIELDS:
+            arrs[n][I, J, K] = pts[n][sel]
+        if progress is not None:
+            progress(i1, nx)
     wname = cs.wheel.name
     meta = {
         "crossing": getattr(surf, "name", ""),
@@ -441,12 +383,9 @@ def build_contact_table(crossing, wheel, x_grid_mm, y_grid_mm, r0=460.0, max_pat
         "key": table_cache_key(surf.hash, wname, xg, yg, r0, max_patches,
                                json.dumps(cs.params(), sort_keys=True)),
     }
-    if hasattr(surf, "assign_slots_arrays"):
-        _fill_absent_all(arrs, present, [n for n in FIELDS if n != "z_touch"])
-        arrs["z_touch"][~present] = Z_ABSENT
-        table = ContactTable(x_grid=xg, y_grid=yg, valid=valid, present=present, meta=meta, **arrs)
-    else:
-        table = _assemble(xg, yg, cells, max_patches, meta)
+    _fill_absent_all(arrs, present, [n for n in FIELDS if n != "z_touch"])
+    arrs["z_touch"][~present] = Z_ABSENT
+    table = ContactTable(x_grid=xg, y_grid=yg, valid=valid, present=present, meta=meta, **arrs)
     table.meta["build_s"] = round(time.perf_counter() - t0, 3)
     return table
 
