@@ -143,22 +143,6 @@ class ContactPoint:
 
 
 # --------------------------------------------------------------------------- fitting
-def _quad_fit(t, f, t0):
-    """Least-squares f ≈ a + b (t−t0) + c (t−t0)²; returns (a, b, 2c) = value, f', f''.
-
-    Normal equations from power sums (3 × 3, well conditioned for the few-mm windows used
-    here); much cheaper than lstsq for the thousands of fits a table needs.
-    """
-    d = np.asarray(t, dtype=float) - t0
-    f = np.asarray(f, dtype=float)
-    d2 = d * d
-    s0, s1, s2, s3, s4 = float(len(d)), d.sum(), d2.sum(), (d2 * d).sum(), (d2 * d2).sum()
-    r0, r1, r2 = f.sum(), (d * f).sum(), (d2 * f).sum()
-    M = np.array([[s0, s1, s2], [s1, s2, s3], [s2, s3, s4]])
-    a, b, c = np.linalg.solve(M, np.array([r0, r1, r2]))
-    return float(a), float(b), float(2.0 * c)
-
-
 # Fixed symmetric samples t ∈ [−1, 1] for the local quadratic fits: for samples
 # f_i = f(t0 + h t_i), f' = (f·W1)/h and f'' = (f·W2)/h² (least squares, closed form).
 _FIT_T = np.linspace(-1.0, 1.0, 17)

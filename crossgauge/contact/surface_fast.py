@@ -22,14 +22,6 @@ import numpy as np
 _NO_RAIL = -1000.0
 
 
-def _polyline_height(sy, sz, y):
-    """Section.height: the max of the two interpolation orders (tops of vertical faces)."""
-    left = np.interp(y, sy, sz)
-    right = np.interp(-y, -sy[::-1], sz[::-1])
-    z = np.maximum(left, right)
-    return np.where((y < sy[0]) | (y > sy[-1]), _NO_RAIL, z)
-
-
 class ParametricHeights:
     """Heights of a ParametricCrossing's sections, sampled with `max_step`."""
 
