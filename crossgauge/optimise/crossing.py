@@ -730,16 +730,16 @@ def plot_profiles(design_paths, path) -> str:
     return out
 
 
-def plot_s_w(ref_res, opt_res, path, title) -> str:
+def plot_s_w(ref_res, opt_res, path, title, min_force_n: float) -> str:
     """Figures 18-19: S(t) and W(t) along the crossing, ref against the optimum
-    (solid wing rail, dotted nose)."""
+    (solid wing rail, dotted nose), where a patch carries more than min_force_n (N)."""
     plt = _plt()
     fig, ax = plt.subplots(1, 2, figsize=(12, 4))
     for res, c, lab in ((ref_res, "k", "ref"), (opt_res, "tab:blue", "opt")):
         x = res.x_mm
         sel = (x >= -500) & (x <= 1300)
         for j, ls, part in ((0, "-", "wing"), (1, ":", "nose")):
-            on = res.normal_force_n[sel, j] > 500.0
+            on = res.normal_force_n[sel, j] > min_force_n
             xc = (x[sel] + res.x_contact_mm[sel, j])
             ax[0].plot(np.where(on, xc, np.nan), np.where(on, res.pressure_mpa[sel, j], np.nan), c=c, ls=ls, label=f"{lab} {part}")
             ax[1].plot(np.where(on, xc, np.nan), np.where(on, res.wear_n[sel, j], np.nan), c=c, ls=ls, label=f"{lab} {part}")
@@ -844,7 +844,8 @@ def optimise_problem(problem_path, output_json=None, workers=None, scheduler=Non
     for w, v in prob.cases:
         tag = f"{w}@{v:g}"
         files.append(plot_s_w(ref["_results"][tag], best["_results"][tag],
-                              plots / f"{out.stem}_{w}_{v:g}.png", f"{w}, {v:g} km/h: ref vs {prob.name}"))
+                              plots / f"{out.stem}_{w}_{v:g}.png", f"{w}, {v:g} km/h: ref vs {prob.name}",
+                              prob.min_force_n))
     summary = {
         "problem": Path(prob.source).name, "name": prob.name, "design_file": out.name,
         "x": x, "variables": dict(zip(VAR_NAMES, x)), "objective": res.fun,
