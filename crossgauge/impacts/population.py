@@ -12,6 +12,14 @@ flange thins gradually as a wheel wears, so the intermediate profiles are what a
 between two reprofilings runs on. Each wear level is one profile and one contact table
 (~2-6 s to build, cached per crossing and wheel), so the population uses a few levels.
 
+Measured wheels: instead of the blend, a population can run over a fleet of wheel
+profiles (`wheel_profiles`: MiniProf .whl, SIMPACK .prw or s_mm,f_mm CSV files, or the
+names S1002 / HIT-standin; `measured_wheel`), each profile one wear class with its share
+(`wheel_weights`, default equal) and its own contact table. A profile is refused (a
+one-line CrossgaugeError) when it cannot be read or has no flange and tread to roll on;
+a contact at the end of its data during a passage is refused by simulate
+(ProfileEndError: the data stops where the real wheel goes on), never extended.
+
 Lateral position: the wheelset's lateral offset from its centred position on the track,
 made by shifting both rails by −offset over the whole run (a lateral Irregularity of
 "both" rails, constant, so the run starts in equilibrium there): the primary lateral
@@ -68,7 +76,7 @@ from crossgauge.dynamics.track_spectra import TRACK_SPECTRA
 from crossgauge.errors import CrossgaugeError
 
 __all__ = ["Population", "WheelSpec", "Passage", "run_population", "wheel_for_wear",
-           "crossing_acceleration", "DEFAULT_WINDOW_MM"]
+           "measured_wheel", "wheel_profile_paths", "crossing_acceleration", "DEFAULT_WINDOW_MM"]
 
 #: mm from TP, the axle range searched for a wheel's impact (module docstring): from
 #: 500 mm before TP (no wheel lands on the nose before its tip at TP) to the end of the run.
@@ -83,10 +91,11 @@ LANDING_FORCE_N = 500.0
 @dataclass(frozen=True)
 class WheelSpec:
     """One wheel of a population: index (its place in the population), label (profile
-    name), wear (0 new S1002 … 1 HIT stand-in), speed_kmh (km/h), lateral_offset_mm (mm,
-    crossing frame +y towards the main wing rail), traffic ("passenger" or "freight":
-    which speed class it was drawn from), track_seed (the seed of its track irregularity,
-    None on the ideal track)."""
+    name), wear (0 new S1002 … 1 HIT stand-in; None for a wheel_profiles wheel),
+    speed_kmh (km/h), lateral_offset_mm (mm, crossing frame +y towards the main wing
+    rail), traffic ("passenger" or "freight": which speed class it was drawn from),
+    track_seed (the seed of its track irregularity, None on the ideal track), profile
+    (the wheel_profiles entry it was drawn from, None for a wear level)."""
 
     index: int
     label: str
@@ -95,6 +104,7 @@ class WheelSpec:
     lateral_offset_mm: float
     traffic: str = "passenger"
     track_seed: tuple | None = None
+    profile: str | None = None
 
 
 #: mm, the wheelset's lateral play from its centred position to flange contact: a new
@@ -144,6 +154,11 @@ class Population:
         re-checked: their texts could not be opened here); the paper's own lateral
         robustness case is a 5 mm rail misalignment (irr_2). No measured distribution of
         the position at a crossing was found, so the sd fills the play (95 % inside).
+    wheel_profiles, wheel_weights : instead of the wear levels, a fleet of wheel profiles
+        (file paths as str, or S1002 / HIT-standin; module docstring), one class each,
+        and their shares (None: equal). Given, wear_levels and wear_weights are unused
+        (set to () and None). No default fleet: no survey of the paper's traffic's
+        wheels is published, so which measured wheels stand for it is the user's choice.
     seed : the random seed (numpy default_rng).
     track : "german-low" (default), "german-high" or "none": the spectrum of each
         passage's random track irregularity (module docstring). Low disturbance: the
@@ -178,12 +193,17 @@ class Population:
     track_wavelengths_m: tuple = (1.0, 70.0)
     track_run_in_mm: float = 10000.0
     track_fade_mm: float = 4000.0
+    wheel_profiles: tuple = ()
+    wheel_weights: tuple | None = None
 
     def __post_init__(self):
-        bad = None
-        if not (isinstance(self.n_wheels, int) and self.n_wheels >= 1):
+        bad = self._fleet_problem() if self.wheel_profiles or self.wheel_weights is not None else None
+        if bad:  # the fleet's problem is reported first
+            pass
+        elif not (isinstance(self.n_wheels, int) and self.n_wheels >= 1):
             bad = f"n_wheels = {self.n_wheels!r}: give a positive whole number of wheels"
-        elif not self.wear_levels or not all(0.0 <= float(w) <= 1.0 for w in self.wear_levels):
+        elif not self.wheel_profiles and (not self.wear_levels
+                                          or not all(0.0 <= float(w) <= 1.0 for w in self.wear_levels)):
             bad = f"wear_levels = {self.wear_levels!r}: give wear fractions from 0 (new S1002) to 1 (HIT stand-in)"
         elif self.wear_weights is not None and (len(self.wear_weights) != len(self.wear_levels)
                                                 or min(self.wear_weights) < 0 or sum(self.wear_weights) <= 0):
@@ -211,13 +231,45 @@ class Population:
         if bad:
             raise CrossgaugeError(f"population: {bad}")
 
+    def _fleet_problem(self) -> str | None:
+        """What is wrong with wheel_profiles / wheel_weights (None: nothing); reads and
+        checks every profile (measured_wheel) so that a bad one is refused before any
+        passage. With profiles, wear_levels and wear_weights are set unused."""
+        if not self.wheel_profiles:
+            return "wheel_weights without wheel_profiles: give the profiles they weigh"
+        object.__setattr__(self, "wheel_profiles", tuple(str(w) for w in self.wheel_profiles))
+        object.__setattr__(self, "wear_levels", ())
+        object.__setattr__(self, "wear_weights", None)
+        for w in self.wheel_profiles:
+            measured_wheel(w)
+        labels = [_profile_label(w) for w in self.wheel_profiles]
+        dup = next((n for n in labels if labels.count(n) > 1), None)
+        if dup is not None:
+            return f"two wheel profiles are named {dup!r}: give each wheel profile once, under its own file name"
+        w = self.wheel_weights
+        if w is not None and (len(w) != len(self.wheel_profiles) or min(w) < 0 or sum(w) <= 0):
+            return (f"wheel_weights {w!r} for {len(self.wheel_profiles)} wheel profiles: give one "
+                    "non-negative weight per profile, not all zero (None: equal)")
+        return None
+
     def wheels(self) -> list[WheelSpec]:
         """The population's wheels, in order (deterministic for the seed)."""
         rng = np.random.default_rng(self.seed)
         n = self.n_wheels
-        levels = np.asarray(self.wear_levels, dtype=float)
-        p = None if self.wear_weights is None else np.asarray(self.wear_weights, float) / sum(self.wear_weights)
-        wear = levels[rng.choice(levels.size, size=n, p=p)]
+        if self.wheel_profiles:
+            # equal shares given explicitly: choice then draws as with the paper's weights,
+            # so the speeds and positions below are the default population's (same seed)
+            w = np.ones(len(self.wheel_profiles)) if self.wheel_weights is None else np.asarray(self.wheel_weights, float)
+            cls = rng.choice(len(self.wheel_profiles), size=n, p=w / w.sum())
+            profile = [self.wheel_profiles[c] for c in cls]
+            wear = [None] * n
+            label = [_profile_label(f) for f in profile]
+        else:
+            levels = np.asarray(self.wear_levels, dtype=float)
+            p = None if self.wear_weights is None else np.asarray(self.wear_weights, float) / sum(self.wear_weights)
+            wear = [float(v) for v in levels[rng.choice(levels.size, size=n, p=p)]]
+            profile = [None] * n
+            label = [wear_label(v) for v in wear]
         lo, hi = self.speed_range_kmh
         speed = _truncated_normal(rng, self.speed_kmh, self.speed_sd_kmh, lo, hi, n)
         lat = _truncated_normal(rng, 0.0, self.lateral_sd_mm, -self.lateral_max_mm, self.lateral_max_mm, n)
@@ -228,9 +280,9 @@ class Population:
             speed[freight] = _truncated_normal(rng, self.freight_speed_kmh, self.freight_speed_sd_kmh,
                                                flo, fhi, int(freight.sum()))
         # each wheel's track seed from (seed, index): the draws above stay as they were
-        return [WheelSpec(k, wear_label(float(wear[k])), float(wear[k]), round(float(speed[k]), 3),
+        return [WheelSpec(k, label[k], wear[k], round(float(speed[k]), 3),
                           round(float(lat[k]), 3), "freight" if freight[k] else "passenger",
-                          None if self.track == "none" else (int(self.seed), k)) for k in range(n)]
+                          None if self.track == "none" else (int(self.seed), k), profile[k]) for k in range(n)]
 
     def track_irregularities(self, spec: WheelSpec, sc) -> list:
         """The wheel's random track over the run of scenario sc (module docstring)."""
@@ -268,6 +320,95 @@ def wear_label(wear: float) -> str:
     return f"S1002-wear{wear:.2f}"
 
 
+#: suffixes of wheel profile files a folder given in wheel_profiles is searched for
+#: (crossgauge.profiles.readers: MiniProf wheel, SIMPACK wheel); a CSV is taken when named.
+WHEEL_PROFILE_SUFFIXES = (".whl", ".prw")
+#: mm, the flange height (above the tread at the taping line, S = 0) a wheel profile must
+#: show to be rolled over a crossing: EN 15313's smallest flange height of a wheel in
+#: service is 27.5 mm (S1002 new: 28 mm); 20 mm leaves room for profiles measured from
+#: another datum and still refuses a tread or shape without a flange (a circle, a plane).
+MIN_FLANGE_HEIGHT_MM = 20.0
+
+
+def wheel_profile_paths(entries) -> tuple:
+    """The wheel_profiles of files, folders (their .whl and .prw files, sorted by name)
+    and the names S1002 / HIT-standin (CLI --wheel-profiles), as str."""
+    from pathlib import Path
+
+    from crossgauge.profiles.wheels import _NAMES
+
+    out = []
+    for e in entries:
+        p = Path(e)
+        if str(e).strip().lower() in _NAMES:
+            out.append(str(e).strip())
+        elif p.is_dir():
+            found = sorted(f for f in p.iterdir() if f.is_file() and f.suffix.lower() in WHEEL_PROFILE_SUFFIXES)
+            if not found:
+                raise CrossgaugeError(f"wheel profiles: folder {p} holds no {' or '.join(WHEEL_PROFILE_SUFFIXES)} "
+                                      "file: give wheel profile files or a folder of them")
+            out += [str(f) for f in found]
+        else:
+            out.append(str(p))
+    return tuple(out)
+
+
+def _profile_label(entry: str) -> str:
+    from pathlib import Path
+
+    from crossgauge.profiles.wheels import _NAMES
+
+    return _NAMES[entry.lower()]().name if entry.lower() in _NAMES else Path(entry).stem
+
+
+def measured_wheel(entry: str):
+    """The wheel Profile of a wheel_profiles entry (a file, or S1002 / HIT-standin),
+    checked: it spans the taping line and has a flange of MIN_FLANGE_HEIGHT_MM or more
+    on its flange side (S < 0). A file's profile is named by its file name and the first
+    12 hex digits of the SHA-256 of its points, so that simulate's contact-table cache
+    (keyed by the wheel's name) never reuses the table of another or an edited file."""
+    import hashlib
+    from pathlib import Path
+
+    from crossgauge.errors import ProfileFormatError
+    from crossgauge.profiles.profile import Profile
+    from crossgauge.profiles.wheels import _NAMES, wheel_profile
+
+    if entry.lower() in _NAMES:
+        return _NAMES[entry.lower()]()
+    path = Path(entry)
+    if path.suffix.lower() not in (*WHEEL_PROFILE_SUFFIXES, ".csv"):
+        raise CrossgaugeError(f"wheel profile {entry}: not a wheel profile file: give a MiniProf .whl, "
+                              "a SIMPACK .prw, an s_mm,f_mm .csv, or S1002 / HIT-standin")
+    if path.suffix.lower() == ".prw":
+        from crossgauge.profiles.readers import simpack_points
+
+        if simpack_points(path)[2].get("type") == 0:
+            raise CrossgaugeError(f"wheel profile {entry}: a SIMPACK rail profile (header type = 0): "
+                                  "give a wheel profile (type = 1)")
+    try:
+        p = wheel_profile(path)
+    except ProfileFormatError as exc:
+        raise CrossgaugeError(f"wheel profile {exc}") from None
+    lo, hi = p.y_range
+    if not lo < 0.0 < hi:
+        raise CrossgaugeError(f"wheel profile {entry}: S = {lo:.1f} ... {hi:.1f} mm does not span the "
+                              "taping line (S = 0, 70 mm from the flange back): give a profile of the "
+                              "whole wheel, flange and tread")
+    flange = float(np.nanmax(p.z[p.y < 0.0])) - float(p.height(0.0))
+    if not flange >= MIN_FLANGE_HEIGHT_MM:
+        raise CrossgaugeError(f"wheel profile {entry}: its flange stands {flange:.1f} mm above the tread "
+                              f"(at least {MIN_FLANGE_HEIGHT_MM:g} mm on a wheel): give a profile measured "
+                              "over the flange and the tread")
+    digest = hashlib.sha256(np.ascontiguousarray(p.y).tobytes() + np.ascontiguousarray(p.z).tobytes()).hexdigest()
+    return Profile(f"{path.stem}-{digest[:12]}", p.y, p.z, "wheel", p.source)
+
+
+def _wheel_of(spec: WheelSpec):
+    """The wheel Profile of a WheelSpec: its measured profile or its wear level's."""
+    return measured_wheel(spec.profile) if spec.profile is not None else wheel_for_wear(spec.wear)
+
+
 def wheel_for_wear(wear: float):
     """The wheel Profile of a wear fraction (module docstring): new S1002 at 0, the HIT
     stand-in at 1, the pointwise blend of the two between. The name holds the fraction to
@@ -289,7 +430,8 @@ def wheel_for_wear(wear: float):
 class Passage:
     """One wheel's passage over the crossing.
 
-    index, wheel, wear, speed_kmh, lateral_offset_mm : the WheelSpec.
+    index, wheel, wear, speed_kmh, lateral_offset_mm : the WheelSpec (wear None for a
+        wheel_profiles wheel; wheel is then the profile's file name).
     speed_m_s : m/s.  lateral_mm : mm, the wheelset's position relative to the crossing
         at the impact (its lateral displacement minus the rails' shift: the offset's and
         the random track's alignment there).
@@ -308,7 +450,7 @@ class Passage:
 
     index: int
     wheel: str
-    wear: float
+    wear: float | None
     speed_kmh: float
     lateral_offset_mm: float
     speed_m_s: float
@@ -411,14 +553,15 @@ def _passage(res, spec: WheelSpec, window_mm, signals: bool, irrs=()) -> Passage
 
 
 def _run_chunk(crossing, specs: list[WheelSpec], scenario, window_mm, signals: bool,
-               population: Population | None = None) -> list[Passage]:
-    """Passages of wheels of one wear level: its tables prepared once (a worker's task).
-    scenario is the population's (_population_scenario)."""
+               population: Population | None = None, wheel=None) -> list[Passage]:
+    """Passages of wheels of one wear class: its tables prepared once (a worker's task).
+    scenario is the population's (_population_scenario); wheel, the class's Profile
+    (None: read from the first spec), so that remote workers need no profile files."""
     from crossgauge.dynamics.model import PreparedTable
     from crossgauge.dynamics.simulate import simulate
 
     sc = scenario
-    wheel = wheel_for_wear(specs[0].wear)
+    wheel = wheel if wheel is not None else _wheel_of(specs[0])
     tc, tp = _tables(crossing, wheel, sc)
     tables = (PreparedTable(tc, sc.e_modulus, sc.poisson), PreparedTable(tp, sc.e_modulus, sc.poisson))
     out = []
@@ -430,14 +573,19 @@ def _run_chunk(crossing, specs: list[WheelSpec], scenario, window_mm, signals: b
     return out
 
 
+def _class_key(spec: WheelSpec) -> tuple:
+    """The wear class of a wheel, sortable: (0, wear) for a wear level, (1, profile)."""
+    return (0, spec.wear, "") if spec.profile is None else (1, 0.0, spec.profile)
+
+
 def _chunks(specs: list[WheelSpec], size: int) -> list[list[WheelSpec]]:
-    """The wheels grouped by wear level, in chunks of at most `size`, in a fixed order."""
-    by_wear: dict[float, list[WheelSpec]] = {}
+    """The wheels grouped by wear class, in chunks of at most `size`, in a fixed order."""
+    by_class: dict[tuple, list[WheelSpec]] = {}
     for s in specs:
-        by_wear.setdefault(s.wear, []).append(s)
+        by_class.setdefault(_class_key(s), []).append(s)
     out = []
-    for w in sorted(by_wear):
-        group = by_wear[w]
+    for k in sorted(by_class):
+        group = by_class[k]
         out += [group[i:i + size] for i in range(0, len(group), size)]
     return out
 
@@ -476,8 +624,11 @@ def run_population(crossing_or_design, population: Population, scenario=None, wo
     window = (float(window_mm[0]), float(window_mm[1]))
     sc = _population_scenario(scenario, population)
     specs = population.wheels()
-    for w in sorted({s.wear for s in specs}):  # build or read every table once, here
-        _tables(crossing, wheel_for_wear(w), sc)
+    wheels = {}
+    for s in specs:  # build or read every table once, here
+        if _class_key(s) not in wheels:
+            wheels[_class_key(s)] = _wheel_of(s)
+            _tables(crossing, wheels[_class_key(s)], sc)
     chunks = _chunks(specs, chunk_size)
     total = len(specs)
     done = 0
@@ -494,9 +645,10 @@ def run_population(crossing_or_design, population: Population, scenario=None, wo
     with make_executor(workers, scheduler) as ex:
         if isinstance(ex, SerialExecutor):
             for ch in chunks:
-                keep(_run_chunk(crossing, ch, sc, window, signals, population))
+                keep(_run_chunk(crossing, ch, sc, window, signals, population, wheels[_class_key(ch[0])]))
         else:
-            futures = [ex.submit(_run_chunk, crossing, ch, sc, window, signals, population) for ch in chunks]
+            futures = [ex.submit(_run_chunk, crossing, ch, sc, window, signals, population,
+                                 wheels[_class_key(ch[0])]) for ch in chunks]
             for fut in as_completed(futures):
                 keep(fut.result())
     return result  # type: ignore[return-value]

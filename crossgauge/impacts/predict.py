@@ -379,8 +379,7 @@ table{{border-collapse:collapse}}td,th{{border:1px solid #bbb;padding:3px 8px;te
 <p>Measured: {e(str(src.get('scan') or src.get('path')))} ({e(src['kind'])}); the crossing is the design's
 sections plus the measured deviation, the design where the scan has none
 (measured x range {e(str(src.get('measured_x_range_mm')))} mm).
-{pop['n_wheels']} wheel passages per crossing (seed {pop['seed']}): wear from new S1002 to the HIT
-stand-in {e(str(pop['wear_levels']))} (shares {e(str(pop['wear_weights'] or 'equal'))}),
+{pop['n_wheels']} wheel passages per crossing (seed {pop['seed']}): {_wheels_text(pop)},
 {pop['speed_kmh']:g} ± {pop['speed_sd_kmh']:g} km/h in {e(str(pop['speed_range_kmh']))} km/h{_freight_text(pop)},
 lateral offset sd {pop['lateral_sd_mm']:g} mm within ±{pop['lateral_max_mm']:g} mm.
 Impact: {e(report['impact_definition'])}.</p>
@@ -389,6 +388,16 @@ Impact: {e(report['impact_definition'])}.</p>
 <p><img src="data:image/png;base64,{img}" alt="impact histograms" style="max-width:100%"></p>
 </body></html>
 """
+
+
+def _wheels_text(pop: dict) -> str:
+    import html
+
+    if pop.get("wheel_profiles"):
+        names = ", ".join(Path(w).name for w in pop["wheel_profiles"])
+        return html.escape(f"wheel profiles {names} (shares {pop['wheel_weights'] or 'equal'})")
+    return html.escape(f"wear from new S1002 to the HIT stand-in {pop['wear_levels']} "
+                       f"(shares {pop['wear_weights'] or 'equal'})")
 
 
 def _freight_text(pop: dict) -> str:

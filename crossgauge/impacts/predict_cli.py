@@ -4,7 +4,7 @@ crossing, beside the design's and after a grinding plan."""
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
+from typing import List, Optional
 
 import typer
 
@@ -40,6 +40,30 @@ def _wear_weights(text, levels: tuple):
     return w
 
 
+def _wheel_fleet(entries: list, weights_text, wear_levels, wear_weights) -> tuple:
+    """(wheel_profiles, wheel_weights) of --wheel-profiles / --wheel-weights."""
+    from .population import wheel_profile_paths
+
+    if not entries:
+        if weights_text is not None:
+            raise CrossgaugeError("--wheel-weights without --wheel-profiles: give the wheel profiles they weigh")
+        return (), None
+    if wear_levels is not None or wear_weights is not None:
+        raise CrossgaugeError("--wheel-profiles with --wear-levels/--wear-weights: give either measured "
+                              "wheel profiles or wear levels of the S1002 -> HIT stand-in blend, not both")
+    paths = wheel_profile_paths(entries)
+    if weights_text is None:
+        return paths, None
+    try:
+        w = tuple(float(v) for v in weights_text.split(",") if v.strip())
+    except ValueError:
+        w = ()
+    if len(w) != len(paths) or min(w, default=-1.0) < 0 or sum(w) <= 0:
+        raise CrossgaugeError(f"--wheel-weights {weights_text}: give one non-negative share per wheel profile "
+                              f"({len(paths)}: {', '.join(Path(x).stem for x in paths)}), not all zero")
+    return paths, w
+
+
 @app.command("predict")
 def predict_cmd(
     source: Path = typer.Argument(..., help="A compare output folder (report.json, scan_deviation.ply) or a scan file (compared here first)."),
@@ -49,8 +73,10 @@ def predict_cmd(
     output: Optional[Path] = typer.Option(None, "-o", "--output", help="Report folder [default: out/predict-<source>]."),
     wheels: int = typer.Option(200, "--wheels", help="Wheel passages per crossing."),
     seed: int = typer.Option(0, "--seed", help="Seed of the wheel population."),
-    wear_levels: str = typer.Option("0,1", "--wear-levels", help="Wear fractions of the wheels, 0 new S1002 to 1 HIT stand-in (one contact table each)."),
+    wear_levels: Optional[str] = typer.Option(None, "--wear-levels", help="Wear fractions of the wheels, 0 new S1002 to 1 HIT stand-in (one contact table each) [default: 0,1]."),
     wear_weights: Optional[str] = typer.Option(None, "--wear-weights", help="Share of the wheels at each wear level, comma-separated [default: the paper's 0.25,0.75 for levels 0,1; else equal]."),
+    wheel_profiles: Optional[List[str]] = typer.Option(None, "--wheel-profiles", help="Instead of the wear levels: a measured wheel profile (MiniProf .whl, SIMPACK .prw, s_mm,f_mm .csv), a folder of .whl/.prw files, or S1002 / HIT-standin; repeat for a fleet, one wear class (and contact table) each."),
+    wheel_weights: Optional[str] = typer.Option(None, "--wheel-weights", help="Share of the wheels on each --wheel-profiles profile, comma-separated in their order (a folder's files sorted by name) [default: equal]."),
     speed: float = typer.Option(130.0, "--speed", help="Mean speed of the passenger trains (km/h)."),
     speed_sd: float = typer.Option(10.0, "--speed-sd", help="Standard deviation of the speeds (km/h)."),
     speed_max: float = typer.Option(140.0, "--speed-max", help="Line speed: no train is faster (km/h)."),
@@ -90,7 +116,8 @@ def predict_cmd(
     _number(speed, "--speed", "km/h", lo=0.0, hi=400.0, lo_open=True)
     _number(speed_sd, "--speed-sd", "km/h", lo=0.0, hi=50.0)
     _number(lateral_sd, "--lateral-sd", "mm", lo=0.0, hi=5.0)
-    levels = _wear_levels(wear_levels)
+    fleet, fleet_weights = _wheel_fleet(wheel_profiles or [], wheel_weights, wear_levels, wear_weights)
+    levels = _wear_levels(wear_levels or "0,1")
     weights = _wear_weights(wear_weights, levels)
     _number(speed_max, "--speed-max", "km/h", lo=0.0, hi=400.0, lo_open=True)
     _number(freight_share, "--freight-share", "(a share of the wheels)", lo=0.0, hi=1.0)
@@ -121,7 +148,7 @@ def predict_cmd(
     pop = Population(n_wheels=wheels, wear_levels=levels, wear_weights=weights, speed_kmh=speed,
                      speed_sd_kmh=speed_sd, speed_range_kmh=(lo, speed_max), lateral_sd_mm=lateral_sd,
                      lateral_max_mm=min(LATERAL_PLAY_MM, 2.5 * lateral_sd), seed=seed,
-                     freight_share=freight_share, track=track)
+                     freight_share=freight_share, track=track, wheel_profiles=fleet, wheel_weights=fleet_weights)
     crossing = load_crossing(design_path)
     rep = predict(src, crossing, out, plan=plan, recording=rec, population=pop, scenario=sc,
                   workers=workers, scheduler=scheduler, share=share, bin_mm=bin_mm, force=force,
