@@ -189,6 +189,12 @@ CASES = [
     (["predict", "afile", "--design", REF, "--grinding-plan", "missing", "-o", "p"], "missing"),
     (["predict", "afile", "--design", REF, "--recording", "afile", "-o", "p"], "--recording"),
     (["predict", "afile", "--design", REF, "-o", "existing"], "--force"),
+    (["predict", "afile", "--design", REF, "--wheel-profiles", "missing.whl", "-o", "p"], "missing.whl"),
+    (["predict", "afile", "--design", REF, "--wheel-profiles", "afile", "-o", "p"], "not a wheel profile"),
+    (["predict", "afile", "--design", REF, "--wheel-profiles", "adir", "-o", "p"], "holds no"),
+    (["predict", "afile", "--design", REF, "--wheel-profiles", "S1002", "--wheel-weights", "1,2", "-o", "p"], "--wheel-weights"),
+    (["predict", "afile", "--design", REF, "--wheel-weights", "1", "-o", "p"], "--wheel-profiles"),
+    (["predict", "afile", "--design", REF, "--wheel-profiles", "S1002", "--wear-levels", "0,1", "-o", "p"], "not both"),
 ]
 
 

@@ -323,10 +323,10 @@ def wear_label(wear: float) -> str:
 #: suffixes of wheel profile files a folder given in wheel_profiles is searched for
 #: (crossgauge.profiles.readers: MiniProf wheel, SIMPACK wheel); a CSV is taken when named.
 WHEEL_PROFILE_SUFFIXES = (".whl", ".prw")
-#: mm, the flange height (above the tread at the taping line, S = 0) a wheel profile must
-#: show to be rolled over a crossing: EN 15313's smallest flange height of a wheel in
-#: service is 27.5 mm (S1002 new: 28 mm); 20 mm leaves room for profiles measured from
-#: another datum and still refuses a tread or shape without a flange (a circle, a plane).
+#: mm, the flange height Sh (crossgauge.profiles.wheels.flange_parameters) a wheel profile
+#: must show to be rolled over a crossing. New S1002 has 28 mm and worn wheels more (the
+#: test bank's whl_left_iter795: 35 mm); 20 mm, CHOSEN well below any wheel in service,
+#: refuses a shape without a flange (a circle, a plane, a tread-only scan) and nothing else.
 MIN_FLANGE_HEIGHT_MM = 20.0
 
 
@@ -372,7 +372,7 @@ def measured_wheel(entry: str):
 
     from crossgauge.errors import ProfileFormatError
     from crossgauge.profiles.profile import Profile
-    from crossgauge.profiles.wheels import _NAMES, wheel_profile
+    from crossgauge.profiles.wheels import _NAMES, flange_parameters, wheel_profile
 
     if entry.lower() in _NAMES:
         return _NAMES[entry.lower()]()
@@ -380,26 +380,27 @@ def measured_wheel(entry: str):
     if path.suffix.lower() not in (*WHEEL_PROFILE_SUFFIXES, ".csv"):
         raise CrossgaugeError(f"wheel profile {entry}: not a wheel profile file: give a MiniProf .whl, "
                               "a SIMPACK .prw, an s_mm,f_mm .csv, or S1002 / HIT-standin")
-    if path.suffix.lower() == ".prw":
-        from crossgauge.profiles.readers import simpack_points
-
-        if simpack_points(path)[2].get("type") == 0:
-            raise CrossgaugeError(f"wheel profile {entry}: a SIMPACK rail profile (header type = 0): "
-                                  "give a wheel profile (type = 1)")
     try:
         p = wheel_profile(path)
+        if path.suffix.lower() == ".prw":
+            from crossgauge.profiles.readers import simpack_points
+
+            rail = simpack_points(path)[2].get("type") == 0
     except ProfileFormatError as exc:
         raise CrossgaugeError(f"wheel profile {exc}") from None
+    if path.suffix.lower() == ".prw" and rail:
+        raise CrossgaugeError(f"wheel profile {entry}: a SIMPACK rail profile (header type = 0): "
+                              "give a wheel profile (type = 1)")
     lo, hi = p.y_range
     if not lo < 0.0 < hi:
         raise CrossgaugeError(f"wheel profile {entry}: S = {lo:.1f} ... {hi:.1f} mm does not span the "
                               "taping line (S = 0, 70 mm from the flange back): give a profile of the "
                               "whole wheel, flange and tread")
-    flange = float(np.nanmax(p.z[p.y < 0.0])) - float(p.height(0.0))
-    if not flange >= MIN_FLANGE_HEIGHT_MM:
-        raise CrossgaugeError(f"wheel profile {entry}: its flange stands {flange:.1f} mm above the tread "
-                              f"(at least {MIN_FLANGE_HEIGHT_MM:g} mm on a wheel): give a profile measured "
-                              "over the flange and the tread")
+    fp = flange_parameters(p)
+    if fp is None or not fp["sh_mm"] >= MIN_FLANGE_HEIGHT_MM:
+        have = "no flange" if fp is None else f"a flange {fp['sh_mm']:.1f} mm high"
+        raise CrossgaugeError(f"wheel profile {entry}: {have} above the tread (a wheel has at least "
+                              f"{MIN_FLANGE_HEIGHT_MM:g} mm): give a profile measured over the flange and the tread")
     digest = hashlib.sha256(np.ascontiguousarray(p.y).tobytes() + np.ascontiguousarray(p.z).tobytes()).hexdigest()
     return Profile(f"{path.stem}-{digest[:12]}", p.y, p.z, "wheel", p.source)
 

@@ -128,6 +128,13 @@ def predict_cmd(
 
     if track != "none" and track not in TRACK_SPECTRA:
         raise CrossgaugeError(f"--track {track}: use one of {', '.join(TRACK_SPECTRA)} or none")
+    # the population first: a bad wheel profile is refused before anything is read or written
+    # speeds from the line speed down to 30 km/h below the mean (3 sd by default), no lower
+    lo = max(1.0, min(speed, speed_max - 40.0, speed - 3 * speed_sd))
+    pop = Population(n_wheels=wheels, wear_levels=levels, wear_weights=weights, speed_kmh=speed,
+                     speed_sd_kmh=speed_sd, speed_range_kmh=(lo, speed_max), lateral_sd_mm=lateral_sd,
+                     lateral_max_mm=min(LATERAL_PLAY_MM, 2.5 * lateral_sd), seed=seed,
+                     freight_share=freight_share, track=track, wheel_profiles=fleet, wheel_weights=fleet_weights)
     src = _input(source, "source", folder_ok=True)
     if src.is_dir() and not (src / "report.json").is_file():
         raise CrossgaugeError(f"source {source} is a folder without report.json: give a compare "
@@ -143,12 +150,6 @@ def predict_cmd(
 
         load_scenario(sc)
     out = _output_dir(output or Path("out") / f"predict-{src.name.split('.')[0]}", force)
-    # speeds from the line speed down to 30 km/h below the mean (3 sd by default), no lower
-    lo = max(1.0, min(speed, speed_max - 40.0, speed - 3 * speed_sd))
-    pop = Population(n_wheels=wheels, wear_levels=levels, wear_weights=weights, speed_kmh=speed,
-                     speed_sd_kmh=speed_sd, speed_range_kmh=(lo, speed_max), lateral_sd_mm=lateral_sd,
-                     lateral_max_mm=min(LATERAL_PLAY_MM, 2.5 * lateral_sd), seed=seed,
-                     freight_share=freight_share, track=track, wheel_profiles=fleet, wheel_weights=fleet_weights)
     crossing = load_crossing(design_path)
     rep = predict(src, crossing, out, plan=plan, recording=rec, population=pop, scenario=sc,
                   workers=workers, scheduler=scheduler, share=share, bin_mm=bin_mm, force=force,

@@ -21,7 +21,7 @@ from .profile import Profile
 
 __all__ = ["s1002", "s1002_profile", "hit_standin", "HIT_STANDIN", "wheel_profile",
            "S_MIN", "S_MAX", "S_TREAD_END", "SECTION_BOUNDS", "RIM_WIDTH_MM",
-           "OUTER_CHAMFER_ANGLE_DEG", "outer_chamfer"]
+           "OUTER_CHAMFER_ANGLE_DEG", "outer_chamfer", "flange_parameters"]
 
 #: mm, rim width of the EN 13715 S1002 drawing (flange back to outer face).
 RIM_WIDTH_MM = 135.0
@@ -230,6 +230,39 @@ def hit_standin(step_mm: float = 0.1) -> Profile:
     s = _grid(step_mm)
     return Profile("HIT-standin", s, hit_standin_height(s), "wheel",
                    "analytic stand-in for HIT: S1002 with 1.8 mm hollow tread, flange -2 mm")
+
+
+def flange_parameters(profile: Profile) -> dict:
+    """The flange dimensions of a wheel Profile (mm), as EN 15313 defines them and a
+    MiniProf writes them into a .whl header (Sd/Sh/qR):
+
+    sh_mm : flange height, the flange tip's F above the tread at the taping line (S = 0);
+    sd_mm : flange thickness, from the flange back datum (S = -70, 70 mm from the taping
+        line; MiniProf's X = 0) to the flange face 10 mm above the taping line;
+    qr_mm : the flange face's slope measure, lateral distance on the face between that
+        point and the point 2 mm below the flange tip.
+    New S1002: the nominal 32.5, 28.0 and 10.8 mm. None for a profile with no flange
+    (no data over S < 0 rising 10 mm above the taping line).
+    """
+    y, z = profile.y, profile.z
+    if not (y[0] < 0.0 < y[-1]) or not (y < 0).any():
+        return None
+    f0 = float(profile.height(0.0))
+    tip = int(np.argmax(np.where(y < 0.0, z, -np.inf)))
+    face = (y >= y[tip]) & (y <= 0.0)  # from the tip down the face to the taping line
+    yy, zz = y[face], z[face]
+
+    def s_at(h):
+        k = np.nonzero((zz[:-1] >= h) & (zz[1:] < h))[0]
+        if not k.size:
+            return None
+        k = int(k[0])
+        return float(yy[k] + (h - zz[k]) * (yy[k + 1] - yy[k]) / (zz[k + 1] - zz[k]))
+
+    s10, s2 = s_at(f0 + 10.0), s_at(float(z[tip]) - 2.0)
+    if s10 is None or s2 is None:
+        return None
+    return {"sd_mm": s10 - S_MIN, "sh_mm": float(z[tip]) - f0, "qr_mm": s10 - s2}
 
 
 #: Ready-made stand-in profile at 0.1 mm spacing.
