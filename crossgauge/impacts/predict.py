@@ -22,7 +22,8 @@ Files (lengths mm from TP, + towards the nose):
   lies in the fatigue area), ``reference_wheel`` (the crossing's `simulate` case, a new
   S1002 at the scenario's speed, centred: its impact and maximum nose pressure, whether that
   lies in the fatigue area), ``share_in_design_fatigue_area``, ``landed_on_nose``; ``grinding_plan`` (passes per
-  station); ``moves`` (how the fatigue area moves, in words and numbers: measured to
+  station); ``wheel_profiles`` (with a fleet of measured wheels: each profile's file, name, S
+  range and flange Sd/Sh/qR); ``moves`` (how the fatigue area moves, in words and numbers: measured to
   design, i.e. restored to the design, and measured to after grinding); ``recordings``
   (a recording report's summaries and the share of its impacts in the measured
   crossing's predicted area).
@@ -249,6 +250,8 @@ def predict(source, design, out_dir=None, plan=None, recording=None, population=
         "crossings": out_cross,
         "moves": moves,
     }
+    if pop.wheel_profiles:
+        report["wheel_profiles"] = [_wheel_profile_entry(w) for w in pop.wheel_profiles]
     if plan_rep is not None:
         report["grinding_plan"] = _plan_entry(plan_rep)
     if rec_rep is not None:
@@ -258,6 +261,19 @@ def predict(source, design, out_dir=None, plan=None, recording=None, population=
     if out_dir is not None:
         _write(Path(out_dir), report, runs, force)
     return report
+
+
+def _wheel_profile_entry(entry: str) -> dict:
+    """A fleet wheel's record: its file, the profile's name (file name and point digest:
+    crossgauge.impacts.population.measured_wheel), S range and flange dimensions (mm)."""
+    from crossgauge.profiles.wheels import flange_parameters
+
+    from .population import measured_wheel
+
+    w = measured_wheel(entry)
+    fp = flange_parameters(w)
+    return {"entry": Path(entry).name, "profile": w.name, "s_range_mm": [round(v, 3) for v in w.y_range],
+            "flange_mm": {k: round(v, 3) for k, v in fp.items()}}
 
 
 def _measured_entry(dev) -> dict:
