@@ -261,9 +261,10 @@ class Population:
             # so the speeds and positions below are the default population's (same seed)
             w = np.ones(len(self.wheel_profiles)) if self.wheel_weights is None else np.asarray(self.wheel_weights, float)
             cls = rng.choice(len(self.wheel_profiles), size=n, p=w / w.sum())
+            names = [_profile_label(f) for f in self.wheel_profiles]
             profile = [self.wheel_profiles[c] for c in cls]
             wear = [None] * n
-            label = [_profile_label(f) for f in profile]
+            label = [names[c] for c in cls]
         else:
             levels = np.asarray(self.wear_levels, dtype=float)
             p = None if self.wear_weights is None else np.asarray(self.wear_weights, float) / sum(self.wear_weights)
