@@ -106,6 +106,22 @@ def test_cache_key_depends_on_wheel_and_grid(ref, table):
     assert len({table.key, t_hit.key, t_s.key}) == 3
 
 
+def test_cache_key_of_a_profile_follows_its_points(ref):
+    """A wheel Profile (what simulate passes for a profile file) under the same name with
+    other points (an edited measured profile) gets another key; a named wheel keeps its."""
+    from crossgauge.contact.tables import table_cache_key
+    from crossgauge.profiles.profile import Profile
+    from crossgauge.profiles.wheels import s1002_profile
+
+    w = s1002_profile()
+    a = Profile("fleet-wheel", w.y, w.z, "wheel", "test")
+    b = Profile("fleet-wheel", w.y, w.z - 0.001 * w.y, "wheel", "test")  # 0.06 mm tilt at the rim
+    keys = {table_cache_key(ref.hash, "fleet-wheel", XG, YG, 460.0, 2, wheel=p) for p in (a, b)}
+    assert len(keys) == 2
+    assert table_cache_key(ref.hash, "S1002", XG, YG, 460.0, 2) == table_cache_key(
+        ref.hash, "S1002", XG, YG, 460.0, 2, wheel="S1002")
+
+
 def test_plain_rail_table():
     t = plain_rail_table("54E1", "S1002", y_grid=np.arange(-4.0, 8.01, 1.0), inclination=1 / 40)
     assert t.z_touch.shape == (1, 13, 1) and t.present.all()

@@ -139,22 +139,24 @@ def cached_table(cache_dir, key: str, build) -> "ContactTable":
                        lambda tab, f: tab.save(f))
 
 
-def _wheel_digest(wheel_name) -> str:
-    """The samples' digest of a named wheel profile ('' if the name does not resolve): a
-    changed profile under the same name gets new tables."""
+def _wheel_digest(wheel) -> str:
+    """The samples' digest of a wheel profile, a name or a Profile ('' if a name does not
+    resolve): a changed profile under the same name gets new tables."""
     from .search import as_wheel
 
     try:
-        return as_wheel(wheel_name).digest
+        return as_wheel(wheel).digest
     except Exception:
         return ""
 
 
 def table_cache_key(crossing_hash: str, wheel_name: str, x_grid, y_grid, r0: float,
-                    max_patches: int, extra: str = "") -> str:
-    """16 hex digits identifying a table: crossing hash + wheel + grids + r0 + slots."""
+                    max_patches: int, extra: str = "", wheel=None) -> str:
+    """16 hex digits identifying a table: crossing hash + wheel + grids + r0 + slots.
+    wheel: the wheel Profile when it is not a named one (its points decide the digest, so
+    an edited profile file under the same name gets a new table)."""
     h = hashlib.sha256()
-    h.update(f"{crossing_hash}|{wheel_name}|{_wheel_digest(wheel_name)}|{float(r0)!r}|{int(max_patches)}|"
+    h.update(f"{crossing_hash}|{wheel_name}|{_wheel_digest(wheel_name if wheel is None else wheel)}|{float(r0)!r}|{int(max_patches)}|"
              f"{extra}|{TABLE_FORMAT}".encode())
     h.update(np.ascontiguousarray(x_grid, dtype="<f8").tobytes())
     h.update(np.ascontiguousarray(y_grid, dtype="<f8").tobytes())

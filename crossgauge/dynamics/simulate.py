@@ -105,8 +105,9 @@ def crossing_tables(crossing, wheel, sc: Scenario, cache_dir=CACHE_DIR, progress
     # part at the gauge line): a version tag keeps older cached files from being reused;
     # design keys are unchanged (their tables are identical), so caches stay valid
     nm = sc.normal_contact
-    key_c = table_cache_key(crossing.hash, wname, xg, yg, r0, 2, ("slices/2" if sliced else "") + nm)
-    key_p = table_cache_key(plain_rail_key("54E1", 1 / 40), wname, np.array([0.0]), yg, r0, 1, nm)
+    own = None if isinstance(wheel, str) else wheel  # a Profile or file: keyed by its points
+    key_c = table_cache_key(crossing.hash, wname, xg, yg, r0, 2, ("slices/2" if sliced else "") + nm, wheel=own)
+    key_p = table_cache_key(plain_rail_key("54E1", 1 / 40), wname, np.array([0.0]), yg, r0, 1, nm, wheel=own)
     return (cached_table(cache, key_c, lambda: build_contact_table(crossing, wheel, xg, yg, r0=r0,
                                                                    progress=progress, normal=nm)),
             cached_table(cache, key_p, lambda: plain_rail_table("54E1", wheel, y_grid=yg, r0=r0, normal=nm)))

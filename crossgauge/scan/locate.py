@@ -83,8 +83,18 @@ def _top_layer(P: np.ndarray, u: np.ndarray, band: float, iterations: int = 3):
 
 
 def _design_image(surf, cell: float):
-    """(image (nx, ny): +1 running surface, -penalty below it, 0 off the design;
-    x0, y0 of cell (0, 0)); cells from the design's own height grid."""
+    """(image (nx, ny) float32: +1 running surface, -penalty below it, 0 off the design;
+    x0, y0 of cell (0, 0)); cells from the design's own height grid. Kept on the surface
+    per cell size: every scan compared with a design looks for it in the same images."""
+    images = surf.__dict__.setdefault("_top_view_images", {})
+    if cell not in images:
+        if len(images) > 16:  # scenes of many sizes (a network run): keep a few
+            images.clear()
+        images[cell] = _design_image_of(surf, cell)
+    return images[cell]
+
+
+def _design_image_of(surf, cell: float):
     gx, gy, gz = surf.gx, surf.gy, surf.gz
     nx = int(np.ceil((gx[-1] - gx[0]) / cell)) + 1
     ny = int(np.ceil((gy[-1] - gy[0]) / cell)) + 1
@@ -99,7 +109,9 @@ def _design_image(surf, cell: float):
     np.add.at(low, (i[fin & (z <= TOP_MM)], j[fin & (z <= TOP_MM)]), 1.0)
     img = np.where(top >= low, 1.0, np.where(low > 0, -FLANGEWAY_PENALTY, 0.0))
     img[(top == 0) & (low == 0)] = 0.0
-    return img, gx[0], gy[0]
+    # single precision: the images hold +1, 0 and -2 and a correlation sums at most a
+    # few 10^4 of them, far inside float32's 24 bits; its FFTs take a third of the time
+    return img.astype(np.float32), gx[0], gy[0]
 
 
 def _correlate(scan_xy: np.ndarray, D: np.ndarray, Df, shape, cell: float):
@@ -109,7 +121,7 @@ def _correlate(scan_xy: np.ndarray, D: np.ndarray, Df, shape, cell: float):
 
     lo = scan_xy.min(axis=0)
     ij = np.floor((scan_xy - lo) / cell).astype(np.int64)
-    S = np.zeros((ij[:, 0].max() + 1, ij[:, 1].max() + 1))
+    S = np.zeros((ij[:, 0].max() + 1, ij[:, 1].max() + 1), dtype=np.float32)
     S[ij[:, 0], ij[:, 1]] = 1.0
     Sf = fft.rfft2(S, shape)
     # corr[k] = sum_p S[p] D[p + k]: D's spectrum times the conjugate of S's
