@@ -66,6 +66,8 @@ of freedom removed: MAM's estimate of the response's noise.
 
 from __future__ import annotations
 
+import functools
+
 from dataclasses import dataclass
 
 import numpy as np
@@ -184,6 +186,13 @@ class Approximation:
         return dy * dz
 
 
+@functools.lru_cache(maxsize=None)
+def _pairs(n: int):
+    """np.triu_indices(n), once per n: the sub-problem solvers evaluate a quadratic form
+    some 10^5 times per run, and building the indices was a third of that time."""
+    return np.triu_indices(n)
+
+
 def _basis(kind, u, centre, size, alpha, gamma):
     if kind == "local":
         return (u - centre) / size
@@ -195,8 +204,7 @@ def _basis(kind, u, centre, size, alpha, gamma):
     if kind == "sep":
         return np.hstack([t, t**2])
     t2 = np.atleast_2d(t)
-    n = t2.shape[1]
-    iu, ju = np.triu_indices(n)
+    iu, ju = _pairs(t2.shape[1])
     out = np.hstack([t2, t2[:, iu] * t2[:, ju]])
     return out[0] if t.ndim == 1 else out
 
