@@ -64,6 +64,28 @@ def ref_package(tmp_path_factory, ref_crossing, default_device):
     return out, manifest
 
 
+@pytest.fixture(scope="session")
+def compared_sample(tmp_path_factory, ref_crossing):
+    """compare(samples/scans/NAME, ref.json) with plots, run once per test session and
+    shared by the files that read it (one xdist group, SHARED_GROUPS): (report dict,
+    its folder, the sample's truth dict)."""
+    import json
+
+    from crossgauge.scan import compare
+
+    samples = REPO / "samples" / "scans"
+    done = {}
+
+    def get(name):
+        if name not in done:
+            d = tmp_path_factory.mktemp(name.split(".")[0]) / "rep"
+            truth = samples / name / "truth.json" if (samples / name).is_dir() else samples / f"{name}.truth.json"
+            done[name] = (compare(samples / name, ref_crossing, d), d, json.loads(truth.read_text()))
+        return done[name]
+
+    return get
+
+
 @pytest.fixture
 def cli(monkeypatch, capsys):
     """Run the command line in-process as the console script does: cli("model", ...) ->
@@ -95,10 +117,14 @@ def cli(monkeypatch, capsys):
 # waits for one long file.
 SPREAD_FILES = {"test_scan_track.py", "test_templates_property.py", "test_bad_inputs.py",
                 "test_mam.py", "test_cli.py", "test_geometry.py", "test_templates.py"}
+# files sharing a session fixture's costly result run on one worker, so it is built once
+# (compared_sample: the shipped samples' compares)
+SHARED_GROUPS = {"test_scan_compare.py": "compared-samples", "test_scan_report.py": "compared-samples",
+                 "test_laser.py": "compared-samples"}
 
 
 def pytest_collection_modifyitems(config, items):
     for item in items:
         name = item.path.name
         if name not in SPREAD_FILES:
-            item.add_marker(pytest.mark.xdist_group(name))
+            item.add_marker(pytest.mark.xdist_group(SHARED_GROUPS.get(name, name)))

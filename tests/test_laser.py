@@ -147,7 +147,8 @@ def test_profiles_are_within_0_05_mm_rms_of_the_truth(laser_set):
     assert all(s["rejected"]["off_the_line"] > 0 for s in st.values())  # the reflections
 
 
-def test_compare_reads_the_same_station_values_as_from_the_scan(laser_set, ref_crossing, tmp_path):
+def test_compare_reads_the_same_station_values_as_from_the_scan(laser_set, ref_crossing, tmp_path,
+                                                               compared_sample):
     """Laser profiles and the shipped synthetic scan of the same worn surface give the
     same void and grinding heights per station within 0.1 mm (and the truth's)."""
     from crossgauge.scan import compare
@@ -156,8 +157,7 @@ def test_compare_reads_the_same_station_values_as_from_the_scan(laser_set, ref_c
     root, truth, _ = laser_set
     opt = CompareOptions(plots=False)
     rep_l = compare(root / "profiles", ref_crossing, tmp_path / "laser", options=opt)
-    rep_s = compare(REPO / "samples" / "scans" / "ref_worn.ply", ref_crossing, tmp_path / "scan",
-                    options=opt)
+    rep_s = compared_sample("ref_worn.ply")[0]  # the same compare, plots aside
     scan = {s["x_mm"]: s for s in rep_s["stations"]}
     exp = {s["x_mm"]: s for s in truth["expected"]["stations"]}
     assert len(rep_l["stations"]) == len(STATIONS)

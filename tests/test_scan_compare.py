@@ -30,14 +30,8 @@ def ref():
 
 
 @pytest.fixture(scope="module")
-def results(ref, tmp_path_factory):
-    out = {}
-    for name in NAMES:
-        d = tmp_path_factory.mktemp(name.split(".")[0])
-        opts = CompareOptions(plots=(name == "ref_worn.ply"))
-        out[name] = (compare(SAMPLES / name, ref, d / "rep", options=opts), d / "rep",
-                     json.loads((SAMPLES / (name + ".truth.json")).read_text()))
-    return out
+def results(compared_sample):
+    return {name: compared_sample(name) for name in NAMES}
 
 
 @pytest.mark.parametrize("name", NAMES)

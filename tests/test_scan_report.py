@@ -23,16 +23,10 @@ CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic
 
 
 @pytest.fixture(scope="module")
-def reports(ref_crossing, tmp_path_factory):
+def reports(compared_sample):
     """The worn and the weld-repaired sample and the worn profile set, compared with plots
     (report.html)."""
-    out = {}
-    for name in ("ref_worn.ply", "ref_repaired.pcd", "ref_worn_profiles"):
-        d = tmp_path_factory.mktemp(name.split(".")[0]) / "rep"
-        truth = (SAMPLES / name / "truth.json" if (SAMPLES / name).is_dir()
-                 else SAMPLES / f"{name}.truth.json")
-        out[name] = (compare(SAMPLES / name, ref_crossing, d), d, json.loads(truth.read_text()))
-    return out
+    return {name: compared_sample(name) for name in ("ref_worn.ply", "ref_repaired.pcd", "ref_worn_profiles")}
 
 
 def _clear(value, limit, margin=0.05):
