@@ -22,6 +22,14 @@ sides and the bar notch; four markers spread as widely over the plate as the not
 allows (a wide base makes the plate-plane homography stiff along the edge).
 Black cells are engraved (DXF layer ENGRAVE, filled) and recessed into the STL by the
 device's `marker_recess_mm`.
+
+Package identity: two more markers, from another dictionary (DICT_5X5_1000, so that they
+never read as a template's), in the middle of the same row (the template's four keep the
+outer places), code which package the plate belongs to: its package number
+N = int(sha256(design hash + the device's parameters as JSON)) mod 10^6, the left
+marker's id N // 1000 and the right one's N % 1000 (ids 0..999). Two different packages
+share a number with probability 10^-6 (the hash's digits are uniform), so a photo of a
+plate read against the wrong package is refused but for one time in a million.
 """
 
 from __future__ import annotations
@@ -36,6 +44,30 @@ from ..errors import GeometryError
 DICTIONARY = "DICT_4X4_250"
 MARKERS_PER_PLATE = 4
 CELLS = 6  # 4 x 4 data bits and the one-cell black border on each side
+PACKAGE_DICTIONARY = "DICT_5X5_1000"
+PACKAGE_MARKERS = 2
+PACKAGE_BASE = 1000  # ids per package marker: the pair codes PACKAGE_BASE^2 package numbers
+
+
+def _cells(dictionary: str) -> int:
+    """Cells across a marker of `dictionary` (DICT_4X4_..: 6, DICT_5X5_..: 7)."""
+    return int(dictionary.split("_")[1][0]) + 2
+
+
+def package_number(design_hash: str, device) -> int:
+    """The package number (0 .. PACKAGE_BASE^2 - 1) of templates for the design of
+    `design_hash` made with `device`: a plate with another design or another device is
+    another package."""
+    import hashlib
+    import json
+
+    text = design_hash + json.dumps(device.model_dump(mode="json"), sort_keys=True)
+    return int(hashlib.sha256(text.encode()).hexdigest(), 16) % PACKAGE_BASE ** 2
+
+
+def package_ids(number: int) -> list[int]:
+    """The ids of the two package markers, left to right, of package `number`."""
+    return [number // PACKAGE_BASE, number % PACKAGE_BASE]
 
 
 def marker_ids(number: int) -> list[int]:
@@ -48,23 +80,25 @@ def template_of(marker_id: int) -> int:
     return int(marker_id) // MARKERS_PER_PLATE + 1
 
 
-def aruco_dictionary():
+def aruco_dictionary(name: str = DICTIONARY):
     import cv2
 
-    return cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, DICTIONARY))
+    return cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, name))
 
 
 @lru_cache(maxsize=None)
-def _bits(marker_id: int) -> bytes:
+def _bits(marker_id: int, dictionary: str) -> bytes:
     import cv2
 
-    img = cv2.aruco.generateImageMarker(aruco_dictionary(), int(marker_id), CELLS)
+    img = cv2.aruco.generateImageMarker(aruco_dictionary(dictionary), int(marker_id), _cells(dictionary))
     return (img == 0).tobytes()
 
 
-def black_cells(marker_id: int) -> np.ndarray:
-    """(6, 6) bool: True where the marker is black, row 0 at the top, column 0 at the left."""
-    return np.frombuffer(_bits(marker_id), dtype=bool).reshape(CELLS, CELLS)
+def black_cells(marker_id: int, dictionary: str = DICTIONARY) -> np.ndarray:
+    """(n, n) bool (n = 6 for 4 x 4 markers): True where the marker is black, row 0 at the
+    top, column 0 at the left."""
+    n = _cells(dictionary)
+    return np.frombuffer(_bits(marker_id, dictionary), dtype=bool).reshape(n, n)
 
 
 @dataclass(frozen=True)
@@ -73,6 +107,7 @@ class Marker:
 
     id: int
     corners: np.ndarray
+    dictionary: str = DICTIONARY
 
     @property
     def size(self) -> float:
@@ -80,10 +115,10 @@ class Marker:
 
     def cell_squares(self) -> list[np.ndarray]:
         """(4, 2) CCW squares (y, z) mm of the black cells."""
-        c = self.size / CELLS
+        c = self.size / _cells(self.dictionary)
         y0, z_top = self.corners[0]
         out = []
-        for r, col in zip(*np.nonzero(black_cells(self.id))):
+        for r, col in zip(*np.nonzero(black_cells(self.id, self.dictionary))):
             ya, zb = y0 + col * c, z_top - (r + 1) * c
             out.append(np.array([[ya, zb], [ya + c, zb], [ya + c, zb + c], [ya, zb + c]]))
         return out
@@ -122,12 +157,15 @@ def _spread(intervals, n: int, pitch: float):
     return sorted(lefts)
 
 
-def marker_layout(outline: np.ndarray, labels_top_z: float, device, number: int) -> tuple[Marker, ...]:
-    """The markers of plate `number` (outline (n, 2) (y, z) mm, labels up to labels_top_z).
+def marker_layout(outline: np.ndarray, labels_top_z: float, device, number: int,
+                  package: int | None = None) -> tuple[Marker, ...]:
+    """The markers of plate `number` (outline (n, 2) (y, z) mm, labels up to labels_top_z),
+    and with `package` (package_number) the two package markers between them.
 
-    The device's marker_size_mm where four fit beside the bar notch; on a narrower plate
+    The device's marker_size_mm where all fit beside the bar notch; on a narrower plate
     the largest whole-mm size that fits (down to MIN_MARKER_MM): corners_mm in the
     manifest give each marker's size."""
+    count = MARKERS_PER_PLATE + (PACKAGE_MARKERS if package is not None else 0)
     yl, yr = float(outline[:, 0].min()), float(outline[:, 0].max())
     datum = device.datum_height_mm
     half = 0.5 * (device.bar_thickness_mm + device.slot_clearance_mm)
@@ -143,26 +181,44 @@ def marker_layout(outline: np.ndarray, labels_top_z: float, device, number: int)
             b0, b1 = device.bar_y_mm - half - quiet - size, device.bar_y_mm + half + quiet
             free = [(lo, min(hi, b0)), (max(lo, b1), hi)]
         free = [(a, b) for a, b in free if b >= a]
-        lefts = _spread(free, MARKERS_PER_PLATE, size + quiet) if z_hi - z_lo >= size else None
+        lefts = _spread(free, count, size + quiet) if z_hi - z_lo >= size else None
         if lefts is not None:
             break
         size = float(np.floor(size - 1e-9)) if size != np.floor(size) else size - 1.0
     else:
         raise GeometryError(
             f"template {number}: the plate ({yr - yl:.0f} mm wide, datum {datum:g} mm) has no room "
-            f"for {MARKERS_PER_PLATE} markers of {MIN_MARKER_MM:g} mm or more beside the bar notch "
+            f"for {count} markers of {MIN_MARKER_MM:g} mm or more beside the bar notch "
             "and above the labels: raise datum_height_mm or widen side_margin_mm")
+    # the template's markers at the outer places (a wide base), the package's in the middle
+    half = MARKERS_PER_PLATE // 2
+    places = [(mid, DICTIONARY) for mid in marker_ids(number)]
+    if package is not None:
+        places = places[:half] + [(mid, PACKAGE_DICTIONARY) for mid in package_ids(package)] + places[half:]
     out = []
-    for mid, y0 in zip(marker_ids(number), lefts):
+    for (mid, dictionary), y0 in zip(places, lefts):
         y0, zt, zb3 = round(float(y0), 3), round(zb + size, 3), round(zb, 3)
         corners = np.array([[y0, zt], [y0 + size, zt], [y0 + size, zb3], [y0, zb3]])
-        out.append(Marker(mid, corners))
+        out.append(Marker(mid, corners, dictionary))
     return tuple(out)
 
 
-def manifest_entry(markers) -> list[dict]:
+def manifest_entry(markers, dictionary: str = DICTIONARY) -> list[dict]:
+    """The markers of `dictionary` (the template's, or PACKAGE_DICTIONARY: the package's)."""
     return [{"id": m.id, "corners_mm": [[round(float(a), 4), round(float(b), 4)] for a, b in m.corners]}
-            for m in markers]
+            for m in markers if m.dictionary == dictionary]
+
+
+def package_info(design_hash: str, device) -> dict:
+    """The package identity written into manifest.json."""
+    number = package_number(design_hash, device)
+    return {"number": number, "marker_ids": package_ids(number),
+            "dictionary": f"OpenCV aruco {PACKAGE_DICTIONARY}",
+            "coding": f"number = int(sha256(design hash + device parameters as sorted JSON), 16) "
+                      f"mod {PACKAGE_BASE}^2; every plate carries two package markers (package_markers, "
+                      f"between its template markers): left id number // {PACKAGE_BASE}, right id "
+                      f"number % {PACKAGE_BASE}",
+            "collision": f"two different packages share a number with probability 1 in {PACKAGE_BASE ** 2}"}
 
 
 def manifest_info(device) -> dict:

@@ -13,7 +13,7 @@ from .. import _json as stable_json
 from ..geometry.solid import write_mesh
 from .dxf_out import write_bar_dxf, write_plate_dxf, write_sheet_dxf
 from .drawing import write_drawing
-from ..photos.markers import manifest_entry, manifest_info
+from ..photos.markers import PACKAGE_DICTIONARY, manifest_entry, manifest_info, package_info, package_number
 from .edge import simplify_edge, working_edge
 from .mesh_out import bar_in_place, plate_in_place, plate_solid
 from .plates import bar_outline, kerf_offset, make_plate
@@ -28,8 +28,9 @@ def _r(v, nd=4):
 def build_plates(crossing, device):
     """Working edges and plate outlines for every station (no files)."""
     label = f"{crossing.name} {crossing.hash}"
+    package = package_number(crossing.hash, device)
     plates = [
-        make_plate(i + 1, working_edge(crossing, float(x), device), device, label)
+        make_plate(i + 1, working_edge(crossing, float(x), device), device, label, package)
         for i, x in enumerate(device.stations)
     ]
     return plates
@@ -54,10 +55,11 @@ def make_templates(crossing, device, out_dir: Path, *, inputs: dict, force: bool
     kerf_tag = f"_kerf{device.kerf_mm:.2f}"
     with staged_dir(out_dir, force) as stage:
         plates = []
+        package = package_number(crossing.hash, device)
         for i, x in enumerate(stations):
             say(f"template {i + 1}/{len(stations)} at x = {x:+.0f} mm")
             edge = working_edge(crossing, float(x), device)
-            plates.append(make_plate(i + 1, edge, device, f"{crossing.name} {crossing.hash}"))
+            plates.append(make_plate(i + 1, edge, device, f"{crossing.name} {crossing.hash}", package))
         outlines = [p.outline for p in plates]
         entries, solids = [], []
         for p in plates:
@@ -87,6 +89,7 @@ def make_templates(crossing, device, out_dir: Path, *, inputs: dict, force: bool
                 # station, (y, z) mm, left to right) and the markers in the same coordinates
                 "edge_mm": [_r(v) for v in simplify_edge(p.edge.edge)],
                 "markers": manifest_entry(p.markers),
+                "package_markers": manifest_entry(p.markers, PACKAGE_DICTIONARY),
                 "files": files,
             })
         say("cutting sheet, bar and assembly")
@@ -121,6 +124,7 @@ def make_templates(crossing, device, out_dir: Path, *, inputs: dict, force: bool
             "options": {"kerf_compensated_files": kerf, "dxf_version": "R2000",
                         "dxf_r12_copies": r12},
             "markers": manifest_info(device),
+            "package": package_info(crossing.hash, device),
             "templates": entries,
             "files": extra,
         }

@@ -66,7 +66,10 @@ def plate_outline(edge: WorkingEdge, device) -> np.ndarray:
     return np.vstack([e, top])
 
 
-def make_plate(number: int, edge: WorkingEdge, device, design_label: str) -> Plate:
+def make_plate(number: int, edge: WorkingEdge, device, design_label: str,
+               package: int | None = None) -> Plate:
+    """Plate `number` for `edge`; with `package` (photos.markers.package_number) it
+    carries the package markers beside its template markers."""
     outline = plate_outline(edge, device)
     text_h = 5.0
     z_text = edge.edge[:, 1].max() + 4.0
@@ -77,7 +80,7 @@ def make_plate(number: int, edge: WorkingEdge, device, design_label: str) -> Pla
     )
     from ..photos.markers import marker_layout
 
-    markers = marker_layout(outline, z_text + 2.6 * text_h, device, number)
+    markers = marker_layout(outline, z_text + 2.6 * text_h, device, number, package)
     return Plate(number, edge.x, edge, outline, labels, text_h, markers)
 
 
