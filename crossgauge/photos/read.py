@@ -40,7 +40,8 @@ import numpy as np
 
 from ..errors import CrossgaugeError
 from .camera import Camera, phone_camera
-from .markers import MARKERS_PER_PLATE, aruco_dictionary, template_of
+from .markers import (DICTIONARY, MARKERS_PER_PLATE, PACKAGE_BASE, PACKAGE_DICTIONARY, aruco_dictionary,
+                      template_of)
 from .render import VOID_FLOOR_MM, band_voids
 
 COLUMN_MM = 0.5  # lateral step of the profiles: 2 per compare bin (1 mm)
@@ -49,6 +50,15 @@ ABOVE_MM = 1.5  # profile from this far above the template's edge ...
 BELOW_MM = 4.0  # ... to this far below it: the deepest void read
 END_CLEAR_MM = 1.0  # band ends: the edge steps up to the bridges there; profiles keep clear
 PASS1_EVERY = 4
+SMOOTH_PROFILES = 5  # running median along the edge: 2 mm at COLUMN_MM, a fifth of the narrowest void bar (10 mm)
+# a band has a void only where its depth exceeds VOID_K times its own uncertainty (3 sigma:
+# a band of ~100 profiles smoothed in fives has ~20 independent values, and the chance that
+# noise alone puts one of them 3 sigma high is 20 x 0.13 % = 3 %) and VOID_MIN_MM: half the
+# issue's 0.1 mm depth bar, so that a void shallower than it reported as none stays within
+# the bar, and below the 0.1 mm feeler gauge a crew would check it with
+VOID_K = 3.0
+UNRESOLVED = 1.2  # gaps below this many blur sigmas are read as a signed squared gap (_signed_gap_rss)
+VOID_MIN_MM = 0.05
 CONTACT_F = 25.0  # F statistic (1, n - 6): a gap must lower the residual this much (5 sigma) to count
 MIN_MARKERS = 3  # of 4: three give 12 corners, the homography's 8 unknowns with margin
 
@@ -86,12 +96,12 @@ class PhotoReading:
     camera: Camera  # the lens model used (calibration or nominal with fitted k1)
 
 
-def _detect(gray):
+def _detect(gray, dictionary: str = DICTIONARY):
     import cv2
 
     params = cv2.aruco.DetectorParameters()
     params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
-    det = cv2.aruco.ArucoDetector(aruco_dictionary(), params)
+    det = cv2.aruco.ArucoDetector(aruco_dictionary(dictionary), params)
     corners, ids, _ = det.detectMarkers(gray)
     if ids is None:
         return {}
@@ -211,23 +221,82 @@ def _fit(I, z, ze, zr, sigma, G=None, iters=10, fit_sigma=None):
     return theta[:, 0], theta[:, 1], s, c, rms, cov
 
 
-def _contact_rss(I, z, z0, sigma, iters=8):
-    """Residual sum of squares per profile of the contact model: plate on rail, no gap
-    (one blurred step from P + P' (z - z0) above z0 to R + R' (z - z0) below; z0 fitted)."""
+def _contact_fit(I, z, z0, sigma, iters=8):
+    """The contact model per profile, plate on rail with no gap: one blurred step from
+    P + P' (z - z0) above z0 to R + R' (z - z0) below, its place z0 and its blur fitted
+    (damped Gauss-Newton on z0, log sigma; the levels by linear least squares).
+    Returns z0, sigma (mm) and the levels (k, 4): P, R, P', R'."""
 
-    def solve(z0):
-        S = _norm_cdf((z - z0[:, None]) / sigma[:, None])
-        d = z - z0[:, None]
+    def solve(th):
+        s = np.exp(th[:, 1:2])
+        S = _norm_cdf((z - th[:, :1]) / s)
+        d = z - th[:, :1]
         B = np.stack([S, 1 - S, S * d, (1 - S) * d], axis=2)
         A = _gram(B) + 1e-6 * np.eye(4)
         c = np.linalg.solve(A, _bt(B, I))[..., 0]
-        return I - (B @ c[..., None])[..., 0]
+        return I - (B @ c[..., None])[..., 0], c
 
+    theta = np.column_stack([z0, np.log(sigma)])
+    eye = np.eye(2)
     for _ in range(iters):
-        r = solve(z0)
-        J = (solve(z0 + 1e-4) - r) / 1e-4
-        z0 = z0 - np.clip(np.sum(J * r, axis=1) / (np.sum(J * J, axis=1) + 1e-12), -0.5, 0.5)
-    return np.sum(solve(z0) ** 2, axis=1)
+        r, _ = solve(theta)
+        J = np.stack([(solve(theta + h * e)[0] - r) / h for h, e in ((1e-4, eye[0]), (1e-3, eye[1]))], axis=2)
+        JtJ = _gram(J)
+        damp = 1e-2 * np.trace(JtJ, axis1=1, axis2=2)[:, None, None] / 2 * eye + 1e-12 * eye
+        theta = theta + np.clip(-np.linalg.solve(JtJ + damp, _bt(J, r))[..., 0], -0.5, 0.5)
+        theta[:, 1] = np.clip(theta[:, 1], np.log(0.01), np.log(3.0))
+    return theta[:, 0], np.exp(theta[:, 1]), solve(theta)[1]
+
+
+def _parabola_min(x, f):
+    """Per row of f (k, m) sampled at x (m,): where the parabola through the least sample
+    and its neighbours is least (clipped to x's range)."""
+    i = np.clip(np.argmin(f, axis=1), 1, len(x) - 2)
+    rows = np.arange(len(f))
+    x0, x1, x2 = x[i - 1], x[i], x[i + 1]
+    f0, f1, f2 = f[rows, i - 1], f[rows, i], f[rows, i + 1]
+    den = (x0 - x1) * (x0 - x2) * (x1 - x2)
+    a = (x2 * (f1 - f0) + x1 * (f0 - f2) + x0 * (f2 - f1)) / np.where(den == 0, 1e-30, den)
+    b = (x2 ** 2 * (f0 - f1) + x1 ** 2 * (f2 - f0) + x0 ** 2 * (f1 - f2)) / np.where(den == 0, 1e-30, den)
+    xm = np.where(a > 0, -b / (2 * np.where(a == 0, 1e-30, a)), x1)
+    return np.clip(xm, x[0], x[-1])
+
+
+def _signed_root(q):
+    return np.sign(q) * np.sqrt(np.abs(q))
+
+
+def _signed_gap_rss(I, z, c0, sigma, G, kappa, q, iters=6, sigma_scaled=False):
+    """Residual sum of squares per profile (k, len(q)) of the gap model at signed squared
+    gaps q (mm^2), its place c fitted for each (damped Gauss-Newton) and the levels by
+    linear least squares. q >= 0: plate edge at c + sqrt(q)/2, rail at c - sqrt(q)/2, the
+    lit gap (level G) between, both blurred by sigma; q < 0: one step at c (contact) blurred
+    by sqrt(sigma^2 - kappa q), the width a gap of sqrt(-q) takes off the step (the second
+    moment of the blurred two-edge profile is sigma^2 - kappa gap^2), so that the model is
+    smooth through contact and noise about a contact reads as often below zero as above."""
+    out = np.empty((len(I), len(q)))
+    for iq, qq in enumerate(q):
+        qq = qq * sigma ** 2 if sigma_scaled else np.full(len(I), float(qq))
+        half = (0.5 * np.sqrt(np.clip(qq, 0.0, None)))[:, None]
+        s = np.sqrt(sigma ** 2 + kappa * np.clip(-qq, 0.0, None))[:, None]
+
+        def solve(c):
+            Se = _norm_cdf((z - c[:, None] - half) / s)
+            Sr = _norm_cdf((c[:, None] - half - z) / s)
+            mid = 1.0 - Se - Sr
+            B = np.stack([Se, Sr, Se * (z - c[:, None]), Sr * (z - c[:, None])], axis=2)
+            A = _gram(B) + 1e-6 * np.eye(4)
+            target = I - G[:, None] * mid
+            cc = np.linalg.solve(A, _bt(B, target))[..., 0]
+            return target - (B @ cc[..., None])[..., 0]
+
+        c = c0.copy()
+        for _ in range(iters):
+            r = solve(c)
+            J = (solve(c + 1e-4) - r) / 1e-4
+            c = c - np.clip(np.sum(J * r, axis=1) / (np.sum(J * J, axis=1) + 1e-12), -0.3, 0.3)
+        out[:, iq] = np.sum(solve(c) ** 2, axis=1)
+    return out
 
 
 def read_photo(path, manifest: dict, camera: Camera | None = None, options: ReadOptions | None = None) -> PhotoReading:
@@ -267,6 +336,8 @@ def read_photo(path, manifest: dict, camera: Camera | None = None, options: Read
     plane = np.vstack([corners[i] for i in ids])
     pix = np.vstack([found[i] for i in ids])
     cam, H, rms = fit_plane(plane, pix, camera, gray.shape)
+    if manifest.get("package") is not None:
+        _check_package(p, gray, H, cam, manifest)
     tilt = tilt_deg(H)
     if tilt > opt.max_tilt_deg:
         raise PhotoError(f"{p.name}: too oblique: the plate is seen {tilt:.0f} degrees off square "
@@ -318,25 +389,39 @@ def read_photo(path, manifest: dict, camera: Camera | None = None, options: Read
                          "(or use the flash with a light background behind the template)")
     # the photo's blur: of the plate edge where it is level (the bridges) or corrected for
     # its slope (an edge at slope s spreads sqrt(1 + s^2) times wider along a profile)
-    widen = np.sqrt(1.0 + _slope(edge, ys) ** 2)
-    sigma = float(np.median(s1[wide, 0] / widen[j][wide]))
+    spread = _spread_mm_per_px(H, cam, ys, ze_design, _slope(edge, ys))
+    blur = _blur_px(ys[j][wide], s1[wide, 0] / spread[j][wide])
+    sigma = float(np.median(blur(ys) * spread))
     if sigma > opt.max_blur_mm:
         raise PhotoError(f"{p.name}: too blurred: the edge is spread over {sigma:.2f} mm (sigma, "
                          f"at most {opt.max_blur_mm:g}): focus on the plate's edge, hold still")
     G = np.interp(ys, ys[j][wide], _running_median(c1[wide, 0], 5))
-    # pass 2: every band profile with sigma and G known
+    # pass 2: every band profile, the blur and G known. The blur of the wide gaps' edges
+    # is scaled to that of the photo's contact steps (plate on rail, the commonest profile
+    # in a band), measured by the contact model with its blur free over the profiles whose
+    # gap reads below half the blur: a gap narrower than the blur shows only as a step
+    # narrower than the blur, so the reference must be right to a few per cent
     k = np.flatnonzero(in_band)
-    ze, zr, _, _, rms_fit, cov = _fit(I[k], Z[k], ze0[k], zr0[k],
-                                      np.column_stack([sigma * widen[k]] * 2), G=G[k])
+    sig_m = blur(ys[k]) * spread[k]
+    ze, zr, *_ = _fit(I[k], Z[k], ze0[k], zr0[k], np.column_stack([sig_m] * 2), G=G[k])
+    _, sig_c, lev = _contact_fit(I[k], Z[k], 0.5 * (ze + zr), sig_m)
+    small = ze - zr < 0.5 * sig_m
+    contact_blur = float(np.median(sig_c[small] / sig_m[small])) if small.sum() >= 10 else 1.0
+    sig_m = sig_m * contact_blur
+    ze, zr, _, _, rms_fit, cov = _fit(I[k], Z[k], ze, zr, np.column_stack([sig_m] * 2), G=G[k], iters=6)
     var_gap = cov[:, 0, 0] + cov[:, 1, 1] - 2 * cov[:, 0, 1]
     gap = np.clip(ze - zr, 0.0, None)
-    # a gap only where it explains the profile significantly better than contact does
-    # (F test of the one extra parameter at the CONTACT_F level)
-    n_s = Z.shape[1]
-    rss_gap = rms_fit ** 2 * n_s
-    rss_contact = _contact_rss(I[k], Z[k], 0.5 * (ze + zr), sigma * widen[k])
-    f = (rss_contact - rss_gap) / np.maximum(rss_gap / (n_s - 6), 1e-12)
-    gap = np.where(f > CONTACT_F, gap, 0.0)
+    # gaps below UNRESOLVED blurs: the signed squared gap of least residual (_signed_gap_rss),
+    # so that noise about contact reads as often below zero as above
+    u = gap < UNRESOLVED * sig_m
+    if u.any():
+        P, R = lev[u, 0], lev[u, 1]
+        kappa = np.clip((G[k][u] - P) * (G[k][u] - R) / np.maximum(P - R, 1.0) ** 2, 0.1, 10.0)
+        tg = np.linspace(-UNRESOLVED, UNRESOLVED, 25)
+        qn = np.sign(tg) * tg ** 2  # q / sigma^2
+        rss = np.stack([_signed_gap_rss(I[k][u], Z[k][u], 0.5 * (ze[u] + zr[u]), sig_m[u], G[k][u], kappa,
+                                         [qq], sigma_scaled=True)[:, 0] for qq in qn], axis=1)
+        gap[u] = _signed_root(_parabola_min(qn, rss)) * sig_m[u]
     offset = float(np.median(ze - ze_design[k]))
     if abs(offset) > opt.max_edge_offset_mm:
         _wrong_plate(p, n, offset)
@@ -350,6 +435,53 @@ def read_photo(path, manifest: dict, camera: Camera | None = None, options: Read
             f"nominal phone camera (26 mm equivalent), k1 fitted = {cam.dist[0]:.4f}",
             "edge_offset_mm": round(offset, 4)}
     return PhotoReading(t, ys[k], gap, sd, ze, info, H, cam)
+
+
+def _spread_mm_per_px(H, cam, ys, zs, slope) -> np.ndarray:
+    """mm along z, at plate points (ys, zs), of a blur of one pixel (sigma) across an edge of
+    slope dz/dy: an isotropic image blur of sigma_px is, in the plate plane, a Gaussian of
+    covariance sigma_px^2 A^-1 A^-T (A = d(u, v)/d(y, z), px/mm, from the homography and
+    the lens); an edge z = z0 + s y seen along z spreads by sqrt(n^T C n) with n = (-s, 1)."""
+    h = 0.05
+    def uv(dy, dz):
+        return np.column_stack(cam.distort(*_apply(H, np.column_stack([ys + dy, zs + dz]))))
+    dy = (uv(h, 0) - uv(-h, 0)) / (2 * h)
+    dz = (uv(0, h) - uv(0, -h)) / (2 * h)
+    A = np.stack([dy, dz], axis=2)  # (k, 2 [u, v], 2 [y, z])
+    Ai = np.linalg.inv(A)
+    C = Ai @ Ai.transpose(0, 2, 1)
+    n = np.column_stack([-slope, np.ones_like(slope)])
+    return np.sqrt(np.einsum("ki,kij,kj->k", n, C, n))
+
+
+def _blur_px(y, s_px):
+    """The blur (Gaussian sigma, px) along the plate: a straight line in y fitted to the
+    wide gaps' edge blur s_px at y."""
+    s_px = np.asarray(s_px, float)
+    a = np.polyfit(y - y.mean(), s_px, 1) if np.ptp(y) > 20 else [0.0, np.median(s_px)]
+    ym = y.mean()
+    return lambda yy: a[1] + a[0] * (np.asarray(yy) - ym)
+
+
+def _check_package(p: Path, gray, H, cam, manifest: dict) -> None:
+    """Refuse (PhotoError) a plate whose package markers (markers.py) code another package
+    number than the manifest's, or that shows none."""
+    want = manifest["package"]["number"]
+    design = manifest.get("design") or {}
+    given = f"{design.get('name')} {design.get('hash')}, package {want}"
+    found = _detect(gray, PACKAGE_DICTIONARY)
+    if len(found) != 2:
+        raise PhotoError(f"{p.name}: {len(found)} package markers seen (2 on every plate of {given}): "
+                         "a plate of another or an older package, or the markers covered: photograph a "
+                         "plate of this package with its markers free of glare and dirt")
+    centres = np.array([c.mean(axis=0) for c in found.values()])
+    q = np.linalg.solve(H, np.vstack([cam.undistort(centres).T, np.ones(2)]))
+    left, right = (i for _, i in sorted(zip(q[0] / q[2], found)))
+    got = left * PACKAGE_BASE + right
+    if got != want:
+        raise PhotoError(f"{p.name}: a plate of another package: its markers code package {got}, the "
+                         f"templates given are {given}: give --templates the package the plate was made "
+                         "with (its manifest.json's package number)")
 
 
 def _wrong_plate(p: Path, n: int, offset: float):
@@ -407,21 +539,39 @@ def _running_median(a, w):
     return median_filter(a, size=w, mode="nearest")
 
 
-def reading_bands(reading: PhotoReading) -> list[dict]:
-    """Per band: void depth, its y, void width (mm; render.band_voids) and the depth's
-    uncertainty (mm): the median 1-sigma of the gap fit over the void itself (where the gap
-    is at least half the void's depth), over the whole band when it has no void. (Where
-    plate and rail touch, the fit cannot pin a gap that is not there: its sigma there says
-    nothing about the depth of a void beside it.)"""
-    gap = _running_median(reading.gap, 5)
-    out = band_voids(reading.y, gap, reading.template["bands_mm"], VOID_FLOOR_MM)
-    for b in out:
-        a, c = b["band_mm"]
+def reading_bands(reading: PhotoReading, void_k: float = None, void_min_mm: float = None) -> list[dict]:
+    """Per band: void depth, its y, void width (mm; render.band_voids on the gap smoothed
+    by a running median of SMOOTH_PROFILES profiles) and the depth's uncertainty (mm).
+
+    The uncertainty is that of the smoothed gap at the void's deepest point: the larger of
+    the fit's 1 sigma there and the band's own scatter (1.4826 x the median absolute
+    deviation of the profiles' gaps from the smoothed gap, over sqrt(SMOOTH_PROFILES) with
+    the median's 1.25 efficiency), which includes what the white-noise fit does not see
+    (plate texture, JPEG blocks). A band has a void only where its depth exceeds both
+    void_k times that uncertainty and void_min_mm (ReadOptions); else it reports depth 0
+    and width 0 (no void), its uncertainty kept."""
+    void_k = VOID_K if void_k is None else void_k
+    void_min_mm = VOID_MIN_MM if void_min_mm is None else void_min_mm
+    out = []
+    for a, c in reading.template["bands_mm"]:
         m = (reading.y >= a) & (reading.y <= c)
-        depth = b.get("void_depth_mm") or 0.0
-        void = m & (gap >= 0.5 * depth) if depth > 0 else m
-        m = void if void.any() else m
-        b["uncertainty_mm"] = round(float(np.median(reading.gap_sd[m])), 4) if m.any() else None
+        b = band_voids(reading.y[m], _running_median(reading.gap[m], SMOOTH_PROFILES), [(a, c)],
+                       VOID_FLOOR_MM)[0] if m.any() else band_voids(reading.y, reading.gap, [(a, c)])[0]
+        if m.sum() >= 3:
+            # the decision on the squared gap, whose noise is Gaussian about contact (the
+            # gap's, a square root, is not)
+            q = reading.gap[m] * np.abs(reading.gap[m])
+            smooth = _running_median(q, SMOOTH_PROFILES)
+            scatter_q = 1.4826 * float(np.median(np.abs(q - smooth))) * 1.2533 / np.sqrt(SMOOTH_PROFILES)
+            i = int(np.argmax(smooth))
+            depth = b["void_depth_mm"]
+            sd = max(scatter_q / max(2 * depth, np.sqrt(scatter_q)), float(reading.gap_sd[m][i]))
+            b["uncertainty_mm"] = round(sd, 4)
+            if smooth[i] <= void_k * scatter_q or depth <= void_min_mm:
+                b["void_depth_mm"], b["void_width_mm"] = 0.0, 0.0
+        else:
+            b["uncertainty_mm"] = None
+        out.append(b)
     return out
 
 
