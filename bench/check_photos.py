@@ -60,19 +60,27 @@ def main() -> None:
     ap.add_argument("--cases", default=",".join(CASES))
     a = ap.parse_args()
 
+    from crossgauge.geometry import load_crossing
     from crossgauge.photos.read import PhotoError, read_photo, reading_bands
+    from crossgauge.photos.render import plate_truth
+    from crossgauge.templates import build_plates
+    from crossgauge.templates.device import Device
 
     print(f"{versions('cv2', 'scipy')}; {load()}")
     tmp = tempfile.TemporaryDirectory()
     cache = a.cache or Path(tmp.name)
     manifest = json.loads((ROOT / "templates" / "opt1" / "manifest.json").read_text())
+    crossing = load_crossing(ROOT / "optimisation" / "opt1.json")
+    plates = {p.id: p for p in build_plates(crossing, Device.model_validate(manifest["device"]))}
     worst = {c[0]: [0.0, 0.0, 0, 0] for c in CLASSES}  # depth err, width err, bands, voids read
     for case in a.cases.split(","):
         d = photos_of(case, cache)
         wear_file, seed, tilt = CASES[case]
         print(f"case {case}: {wear_file}, seed {seed}, tilt {tilt:g} deg")
         for ph in sorted(d.glob("T*.jpg")):
-            truth = json.loads((d / f"{ph.name}.truth.json").read_text())
+            # the truth from the worn surface itself (render.plate_truth), not the file beside
+            wear = json.loads((d / f"{ph.name}.truth.json").read_text())["wear"]
+            truth = plate_truth(crossing, wear, plates[ph.stem])
             r = read_photo(ph, manifest)
             for got, want in zip(reading_bands(r), truth["bands"]):
                 td, tw = want["void_depth_mm"], want["void_width_mm"]

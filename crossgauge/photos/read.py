@@ -51,14 +51,16 @@ BELOW_MM = 4.0  # ... to this far below it: the deepest void read
 END_CLEAR_MM = 1.0  # band ends: the edge steps up to the bridges there; profiles keep clear
 PASS1_EVERY = 4
 SMOOTH_PROFILES = 5  # running median along the edge: 2 mm at COLUMN_MM, a fifth of the narrowest void bar (10 mm)
-# a band has a void only where its depth exceeds VOID_K times its own uncertainty (3 sigma:
-# a band of ~100 profiles smoothed in fives has ~20 independent values, and the chance that
-# noise alone puts one of them 3 sigma high is 20 x 0.13 % = 3 %) and VOID_MIN_MM: half the
-# issue's 0.1 mm depth bar, so that a void shallower than it reported as none stays within
-# the bar, and below the 0.1 mm feeler gauge a crew would check it with
+# a band has a void only where its smoothed squared gap exceeds VOID_K times its own
+# scatter (3 sigma: a band of ~100 profiles smoothed in fives has ~20 independent values,
+# and the chance that noise alone puts one of them 3 sigma high is 20 x 0.13 % = 3 %) and
+# its depth reaches render.VOID_FLOOR_MM (the 0.1 mm feeler gauge, below which the truth
+# gives a void no width either): the bench (bench/check_photos.py) finds unworn bands
+# reading up to 0.07-0.1 mm where the plate edge is steep near a band's end (a step a few
+# per cent narrower than the blur model there, the same over several millimetres: not
+# noise), so the floor, not the scatter, is what keeps them from reading as voids
 VOID_K = 3.0
 UNRESOLVED = 1.2  # gaps below this many blur sigmas are read as a signed squared gap (_signed_gap_rss)
-VOID_MIN_MM = 0.05
 CONTACT_F = 25.0  # F statistic (1, n - 6): a gap must lower the residual this much (5 sigma) to count
 MIN_MARKERS = 3  # of 4: three give 12 corners, the homography's 8 unknowns with margin
 
@@ -539,38 +541,35 @@ def _running_median(a, w):
     return median_filter(a, size=w, mode="nearest")
 
 
-def reading_bands(reading: PhotoReading, void_k: float = None, void_min_mm: float = None) -> list[dict]:
+def reading_bands(reading: PhotoReading, void_k: float = VOID_K, void_floor_mm: float = VOID_FLOOR_MM) -> list[dict]:
     """Per band: void depth, its y, void width (mm; render.band_voids on the gap smoothed
     by a running median of SMOOTH_PROFILES profiles) and the depth's uncertainty (mm).
 
-    The uncertainty is that of the smoothed gap at the void's deepest point: the larger of
-    the fit's 1 sigma there and the band's own scatter (1.4826 x the median absolute
-    deviation of the profiles' gaps from the smoothed gap, over sqrt(SMOOTH_PROFILES) with
-    the median's 1.25 efficiency), which includes what the white-noise fit does not see
-    (plate texture, JPEG blocks). A band has a void only where its depth exceeds both
-    void_k times that uncertainty and void_min_mm (ReadOptions); else it reports depth 0
-    and width 0 (no void), its uncertainty kept."""
-    void_k = VOID_K if void_k is None else void_k
-    void_min_mm = VOID_MIN_MM if void_min_mm is None else void_min_mm
+    The decision is made on the squared gap q = gap |gap| (signed), whose noise about
+    contact is Gaussian (the gap's, its square root, is not): the band's scatter of q is
+    1.4826 x the median absolute difference of neighbouring profiles over sqrt(2), and
+    that of its running median 1.2533 / sqrt(SMOOTH_PROFILES) of it. A band has a void
+    only where the smoothed q exceeds void_k times that and its depth reaches
+    void_floor_mm; else it reports depth 0 and width 0 (no void). The uncertainty is the
+    larger of the fit's 1 sigma at the deepest point and the scatter's."""
     out = []
     for a, c in reading.template["bands_mm"]:
         m = (reading.y >= a) & (reading.y <= c)
-        b = band_voids(reading.y[m], _running_median(reading.gap[m], SMOOTH_PROFILES), [(a, c)],
-                       VOID_FLOOR_MM)[0] if m.any() else band_voids(reading.y, reading.gap, [(a, c)])[0]
-        if m.sum() >= 3:
-            # the decision on the squared gap, whose noise is Gaussian about contact (the
-            # gap's, a square root, is not)
-            q = reading.gap[m] * np.abs(reading.gap[m])
-            smooth = _running_median(q, SMOOTH_PROFILES)
-            scatter_q = 1.4826 * float(np.median(np.abs(q - smooth))) * 1.2533 / np.sqrt(SMOOTH_PROFILES)
-            i = int(np.argmax(smooth))
-            depth = b["void_depth_mm"]
-            sd = max(scatter_q / max(2 * depth, np.sqrt(scatter_q)), float(reading.gap_sd[m][i]))
-            b["uncertainty_mm"] = round(sd, 4)
-            if smooth[i] <= void_k * scatter_q or depth <= void_min_mm:
-                b["void_depth_mm"], b["void_width_mm"] = 0.0, 0.0
-        else:
-            b["uncertainty_mm"] = None
+        if m.sum() < 3:
+            b = band_voids(reading.y[m], reading.gap[m], [(a, c)], void_floor_mm)[0]
+            out.append({**b, "uncertainty_mm": None})
+            continue
+        g = reading.gap[m]
+        q = g * np.abs(g)
+        smooth_q = _running_median(q, SMOOTH_PROFILES)
+        smooth = _signed_root(smooth_q)
+        b = band_voids(reading.y[m], smooth, [(a, c)], void_floor_mm)[0]
+        sd_q = 1.4826 * float(np.median(np.abs(np.diff(q)))) / np.sqrt(2) * 1.2533 / np.sqrt(SMOOTH_PROFILES)
+        i = int(np.argmax(smooth_q))
+        depth = b["void_depth_mm"]
+        b["uncertainty_mm"] = round(max(sd_q / max(2 * depth, np.sqrt(sd_q)), float(reading.gap_sd[m][i])), 4)
+        if smooth_q[i] <= void_k * sd_q or depth < void_floor_mm:
+            b["void_depth_mm"], b["void_width_mm"] = 0.0, 0.0
         out.append(b)
     return out
 
@@ -685,7 +684,7 @@ def read_photos(photos, manifest_path, out_dir, *, design=None, calibration=None
         atomic_write_text(stage / "photos.json", stable_json.dumps(
             {"schema": "crossgauge.photos/1", "photos": summary,
              "note": "void depth: the largest gap between the seated plate's edge and the rail in "
-                     "a band; width: the band length where the gap exceeds half the depth "
-                     "(and void_floor_mm); "
-                     "uncertainty: 1 sigma (profile fit and marker fit)"}))
+                     "a band (0: no void, see README); width: the band length where the gap exceeds "
+                     "half the depth (0 below void_floor_mm); "
+                     "uncertainty: 1 sigma (profile fit, marker fit and the band's own scatter)"}))
     return {"report": report, "photos": summary}

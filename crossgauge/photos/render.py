@@ -19,7 +19,7 @@ inputs and seed, same bytes.
 
 Truth per band (`<photo>.truth.json`): the gap between the seated plate's edge and the
 rail at 0.05 mm steps in y; void depth = its largest value, void width = the length of
-band where it exceeds half the depth (and `VOID_FLOOR_MM`).
+band where it exceeds half the depth (0 for a void shallower than `VOID_FLOOR_MM`).
 """
 
 from __future__ import annotations
@@ -52,9 +52,9 @@ def rail_height(crossing, wear, x: float, y: np.ndarray) -> np.ndarray:
 def band_voids(y: np.ndarray, gap: np.ndarray, bands, floor_mm: float = VOID_FLOOR_MM) -> list[dict]:
     """Per band: void depth (largest gap, mm), where (y, mm) and width (mm: the length of
     band where the gap exceeds half the depth, the full width at half depth as a peak's
-    width is given, and at least floor_mm), from a gap sampled at y (evenly spaced, mm).
-    Half depth, not a fixed level: a void's soft sides put a fixed 0.1 mm level where
-    0.01 mm of error moves it by millimetres."""
+    width is given; 0 for a void shallower than floor_mm, which a crew does not read),
+    from a gap sampled at y (evenly spaced, mm). Half depth, not a fixed level: a void's
+    soft sides put a fixed 0.1 mm level where 0.01 mm of error moves it by millimetres."""
     out = []
     step = float(np.median(np.diff(y))) if len(y) > 1 else 0.0
     for a, b in bands:
@@ -68,7 +68,7 @@ def band_voids(y: np.ndarray, gap: np.ndarray, bands, floor_mm: float = VOID_FLO
         # the width on a fine grid (linear between the samples): not quantised by their step
         yf = np.arange(y[m][0], y[m][-1] + 1e-9, min(step, TRUTH_STEP_MM))
         gf = np.interp(yf, y[m], gap[m])
-        width = np.sum(gf > max(floor_mm, 0.5 * g[i])) * (yf[1] - yf[0] if len(yf) > 1 else 0.0)
+        width = (np.sum(gf > 0.5 * g[i]) * (yf[1] - yf[0] if len(yf) > 1 else 0.0)) if g[i] >= floor_mm else 0.0
         out.append({"band_mm": [round(float(a), 3), round(float(b), 3)],
                     "void_depth_mm": round(max(float(g[i]), 0.0), 4),
                     "void_y_mm": round(float(y[i]), 2),
