@@ -129,6 +129,9 @@ CASES = [
     (["read-photos", "missing.jpg", "--templates", TPL], "missing.jpg"),
     (["read-photos", "afile", "--templates", "adir"], "manifest"),
     (["read-photos", "afile", "--templates", TPL, "--max-tilt", "0"], "--max-tilt"),
+    # a photo of an opt1 plate read against opt2's package: refused, naming both packages
+    (["read-photos", str(REPO / "samples" / "photos" / "T06.jpg"), "--templates",
+      str(REPO / "templates" / "opt2")], "another package"),
     (["synth-photos", OPT1, "--templates", TPL, "-o", "s", "--tilt", "90"], "--tilt"),
     (["synth-photos", OPT1, "--templates", TPL, "-o", "s", "--size", "10x10"], "--size"),
     (["synth-photos", OPT1, "--templates", TPL, "-o", "s", "--only", "T99"], "T99"),

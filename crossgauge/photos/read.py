@@ -268,19 +268,21 @@ def _signed_root(q):
     return np.sign(q) * np.sqrt(np.abs(q))
 
 
-def _signed_gap_rss(I, z, c0, sigma, G, kappa, q, iters=6, sigma_scaled=False):
-    """Residual sum of squares per profile (k, len(q)) of the gap model at signed squared
-    gaps q (mm^2), its place c fitted for each (damped Gauss-Newton) and the levels by
-    linear least squares. q >= 0: plate edge at c + sqrt(q)/2, rail at c - sqrt(q)/2, the
-    lit gap (level G) between, both blurred by sigma; q < 0: one step at c (contact) blurred
-    by sqrt(sigma^2 - kappa q), the width a gap of sqrt(-q) takes off the step (the second
-    moment of the blurred two-edge profile is sigma^2 - kappa gap^2), so that the model is
-    smooth through contact and noise about a contact reads as often below zero as above."""
-    out = np.empty((len(I), len(q)))
-    for iq, qq in enumerate(q):
-        qq = qq * sigma ** 2 if sigma_scaled else np.full(len(I), float(qq))
-        half = (0.5 * np.sqrt(np.clip(qq, 0.0, None)))[:, None]
-        s = np.sqrt(sigma ** 2 + kappa * np.clip(-qq, 0.0, None))[:, None]
+def _signed_gap_rss(I, z, c0, sigma, G, kappa, qn, iters=3):
+    """Residual sum of squares per profile (k, len(qn)) of the gap model at signed squared
+    gaps q = qn sigma^2 (mm^2), its place c fitted for each (Gauss-Newton, started from the
+    previous q's) and the levels by linear least squares. q >= 0: plate edge at
+    c + sqrt(q)/2, rail at c - sqrt(q)/2, the lit gap (level G) between, both blurred by
+    sigma; q < 0: one step at c (contact) blurred by sqrt(sigma^2 - kappa q), the width a
+    gap of sqrt(-q) takes off the step (the second moment of the blurred two-edge profile
+    is sigma^2 - kappa gap^2), so that the model is smooth through contact and noise about
+    a contact reads as often below zero as above."""
+    out = np.empty((len(I), len(qn)))
+    c = c0.copy()
+    for iq, t in enumerate(qn):
+        q = t * sigma ** 2
+        half = (0.5 * np.sqrt(np.clip(q, 0.0, None)))[:, None]
+        s = np.sqrt(sigma ** 2 + kappa * np.clip(-q, 0.0, None))[:, None]
 
         def solve(c):
             Se = _norm_cdf((z - c[:, None] - half) / s)
@@ -292,7 +294,6 @@ def _signed_gap_rss(I, z, c0, sigma, G, kappa, q, iters=6, sigma_scaled=False):
             cc = np.linalg.solve(A, _bt(B, target))[..., 0]
             return target - (B @ cc[..., None])[..., 0]
 
-        c = c0.copy()
         for _ in range(iters):
             r = solve(c)
             J = (solve(c + 1e-4) - r) / 1e-4
@@ -338,15 +339,11 @@ def read_photo(path, manifest: dict, camera: Camera | None = None, options: Read
     plane = np.vstack([corners[i] for i in ids])
     pix = np.vstack([found[i] for i in ids])
     cam, H, rms = fit_plane(plane, pix, camera, gray.shape)
-    if manifest.get("package") is not None:
-        _check_package(p, gray, H, cam, manifest)
+    package = manifest.get("package") is not None and _package_of(p, gray, H, cam, manifest)
     tilt = tilt_deg(H)
     if tilt > opt.max_tilt_deg:
         raise PhotoError(f"{p.name}: too oblique: the plate is seen {tilt:.0f} degrees off square "
                          f"(at most {opt.max_tilt_deg:g}): take the photo more square to the plate")
-    if rms > opt.max_marker_rms_px:
-        raise PhotoError(f"{p.name}: the marker corners are {rms:.1f} px off one plane (at most "
-                         f"{opt.max_marker_rms_px:g}): a bent plate or a wrong calibration; check both")
     # profiles across the edge
     edge = np.array(t["edge_mm"], dtype=float)
     y0, y1 = edge[0, 0], edge[-1, 0]
@@ -397,6 +394,10 @@ def read_photo(path, manifest: dict, camera: Camera | None = None, options: Read
     if sigma > opt.max_blur_mm:
         raise PhotoError(f"{p.name}: too blurred: the edge is spread over {sigma:.2f} mm (sigma, "
                          f"at most {opt.max_blur_mm:g}): focus on the plate's edge, hold still")
+    # (corners off one plane are checked after the blur: blur is the likelier cause)
+    if rms > opt.max_marker_rms_px:
+        raise PhotoError(f"{p.name}: the marker corners are {rms:.1f} px off one plane (at most "
+                         f"{opt.max_marker_rms_px:g}): a bent plate or a wrong calibration; check both")
     G = np.interp(ys, ys[j][wide], _running_median(c1[wide, 0], 5))
     # pass 2: every band profile, the blur and G known. The blur of the wide gaps' edges
     # is scaled to that of the photo's contact steps (plate on rail, the commonest profile
@@ -419,14 +420,15 @@ def read_photo(path, manifest: dict, camera: Camera | None = None, options: Read
     if u.any():
         P, R = lev[u, 0], lev[u, 1]
         kappa = np.clip((G[k][u] - P) * (G[k][u] - R) / np.maximum(P - R, 1.0) ** 2, 0.1, 10.0)
-        tg = np.linspace(-UNRESOLVED, UNRESOLVED, 25)
+        tg = np.linspace(-UNRESOLVED, UNRESOLVED, 13)
         qn = np.sign(tg) * tg ** 2  # q / sigma^2
-        rss = np.stack([_signed_gap_rss(I[k][u], Z[k][u], 0.5 * (ze[u] + zr[u]), sig_m[u], G[k][u], kappa,
-                                         [qq], sigma_scaled=True)[:, 0] for qq in qn], axis=1)
+        rss = _signed_gap_rss(I[k][u], Z[k][u], 0.5 * (ze[u] + zr[u]), sig_m[u], G[k][u], kappa, qn)
         gap[u] = _signed_root(_parabola_min(qn, rss)) * sig_m[u]
     offset = float(np.median(ze - ze_design[k]))
     if abs(offset) > opt.max_edge_offset_mm:
         _wrong_plate(p, n, offset)
+    if isinstance(package, str):
+        raise PhotoError(package)
     size_mm = float(np.mean([np.ptp(corners[i][:, 0]) for i in ids]))
     scale_rel = rms * float(np.median(mm_per_px)) / size_mm
     sd = np.sqrt(np.clip(var_gap, 0, None) + (gap * scale_rel) ** 2)
@@ -465,17 +467,19 @@ def _blur_px(y, s_px):
     return lambda yy: a[1] + a[0] * (np.asarray(yy) - ym)
 
 
-def _check_package(p: Path, gray, H, cam, manifest: dict) -> None:
+def _package_of(p: Path, gray, H, cam, manifest: dict):
     """Refuse (PhotoError) a plate whose package markers (markers.py) code another package
-    number than the manifest's, or that shows none."""
+    number than the manifest's. Returns True when they code the manifest's, else the
+    reason (str) they could not be read, which read_photo gives once the photo's other
+    checks (tilt, blur) have passed: those name the likelier fault."""
     want = manifest["package"]["number"]
     design = manifest.get("design") or {}
     given = f"{design.get('name')} {design.get('hash')}, package {want}"
     found = _detect(gray, PACKAGE_DICTIONARY)
     if len(found) != 2:
-        raise PhotoError(f"{p.name}: {len(found)} package markers seen (2 on every plate of {given}): "
-                         "a plate of another or an older package, or the markers covered: photograph a "
-                         "plate of this package with its markers free of glare and dirt")
+        return (f"{p.name}: {len(found)} package markers seen (2 on every plate of {given}): "
+                "a plate of another or an older package, or the markers covered: photograph a "
+                "plate of this package with its markers free of glare and dirt")
     centres = np.array([c.mean(axis=0) for c in found.values()])
     q = np.linalg.solve(H, np.vstack([cam.undistort(centres).T, np.ones(2)]))
     left, right = (i for _, i in sorted(zip(q[0] / q[2], found)))
@@ -484,6 +488,7 @@ def _check_package(p: Path, gray, H, cam, manifest: dict) -> None:
         raise PhotoError(f"{p.name}: a plate of another package: its markers code package {got}, the "
                          f"templates given are {given}: give --templates the package the plate was made "
                          "with (its manifest.json's package number)")
+    return True
 
 
 def _wrong_plate(p: Path, n: int, offset: float):
