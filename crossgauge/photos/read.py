@@ -13,11 +13,21 @@ The model: plate (level P + P' (z - z_e)) above z_e, the lit gap (level G) betwe
 (level R + R' (z - z_r)) below z_r, each step blurred by a Gaussian of sigma (the photo's
 blur, mm): with S_e = S((z - z_e)/sigma), S_r = S((z_r - z)/sigma), S the normal CDF,
     I(z) = G (1 - S_e - S_r) + (P + P' (z - z_e)) S_e + (R + R' (z - z_r)) S_r
-(the slopes take up uneven light and rust across the profile). Wide gaps (the bridges over the flangeways, deep voids) fix sigma and
-the gap brightness G(y) (the backlight); then every profile is fitted for z_e and z_r
-with P and R free (variable projection: P, R by linear least squares inside a damped
-Gauss-Newton on z_e, z_r). A gap narrower than the blur leaves only its dimmed peak,
-which with G known still gives its width. gap = z_e - z_r >= 0.
+(the slopes take up uneven light and rust across the profile). The blur is isotropic in
+the image (px): its sigma_px, a straight line along the plate (defocus follows the plate's
+distance), is fitted to the edges of the wide gaps (the bridges over the flangeways, deep
+voids), and each profile's sigma in mm follows from the plate-plane metric of the
+homography and the lens and the edge's slope (_spread_mm_per_px); it is then scaled to the
+photo's contact steps (the median blur of the contact model fitted to the profiles whose
+gap reads below half the blur). With sigma and the gap brightness G(y) known every profile
+is fitted for z_e and z_r with P and R free (variable projection: P, R by linear least
+squares inside a damped Gauss-Newton on z_e, z_r). A gap narrower than the blur shows only
+as the step narrowing (the blurred two-edge profile's second moment is sigma^2 - kappa
+gap^2, kappa = (G - P)(G - R)/(P - R)^2), so gaps below UNRESOLVED blurs are read as the
+signed squared gap q of least residual (q < 0: a step wider than the blur), which noise
+about contact leaves centred on zero; the gap is sign(q) sqrt(|q|). Per band
+(reading_bands) a void needs its smoothed q above VOID_K times the band's own scatter and
+its depth at VOID_FLOOR_MM.
 
 Uncertainty (mm, 1 sigma) of a gap: the fit's standard error (residual scatter and the
 Jacobian) combined with the scale error of the marker fit: a corner off by the fit's RMS
@@ -28,7 +38,8 @@ z_r together and does not change the gap).
 Refusals (PhotoError, exit 2): unreadable image; no or too few markers (< MIN_MARKERS of
 the plate's 4); markers of several templates or of a template the manifest does not
 have; too oblique (tilt > max_tilt_deg); too blurred (sigma > max_blur_mm); the plate
-edge seen where the template's is not (another design's plate with the same number).
+edge seen where the template's is not (another design's plate with the same number);
+package markers (markers.py) coding another package than the manifest's, or not seen.
 """
 
 from __future__ import annotations
@@ -60,8 +71,8 @@ SMOOTH_PROFILES = 5  # running median along the edge: 2 mm at COLUMN_MM, a fifth
 # per cent narrower than the blur model there, the same over several millimetres: not
 # noise), so the floor, not the scatter, is what keeps them from reading as voids
 VOID_K = 3.0
+BLUR_TREND_MM = 20.0  # wide gaps over less than this (a tenth of a plate) give the blur no slope
 UNRESOLVED = 1.2  # gaps below this many blur sigmas are read as a signed squared gap (_signed_gap_rss)
-CONTACT_F = 25.0  # F statistic (1, n - 6): a gap must lower the residual this much (5 sigma) to count
 MIN_MARKERS = 3  # of 4: three give 12 corners, the homography's 8 unknowns with margin
 
 
@@ -78,12 +89,14 @@ class ReadOptions:
     a 0.1 mm gap dims below the noise. max_marker_rms_px [2.0]: corners off the fitted
     plane by more (a bent plate, a wrong calibration) are refused. max_edge_offset_mm
     [0.5]: the seen edge's median distance from the template's edge beyond which the
-    photo is of another plate."""
+    photo is of another plate. void_k [VOID_K = 3]: a band's void must stand this many
+    times its own scatter above contact (reading_bands)."""
 
     max_tilt_deg: float = 40.0
     max_blur_mm: float = 0.35
     max_marker_rms_px: float = 2.0
     max_edge_offset_mm: float = 0.5
+    void_k: float = VOID_K
 
 
 @dataclass
@@ -459,12 +472,14 @@ def _spread_mm_per_px(H, cam, ys, zs, slope) -> np.ndarray:
 
 
 def _blur_px(y, s_px):
-    """The blur (Gaussian sigma, px) along the plate: a straight line in y fitted to the
-    wide gaps' edge blur s_px at y."""
+    """The blur (Gaussian sigma, px) along the plate: a straight line in y least-squares
+    fitted to the wide gaps' edge blur s_px at y (a tilted plate's distance from the
+    camera, hence its defocus, changes linearly along it); a constant (their median) when
+    the wide gaps span less than BLUR_TREND_MM, too short a base for a slope."""
     s_px = np.asarray(s_px, float)
-    a = np.polyfit(y - y.mean(), s_px, 1) if np.ptp(y) > 20 else [0.0, np.median(s_px)]
-    ym = y.mean()
-    return lambda yy: a[1] + a[0] * (np.asarray(yy) - ym)
+    ym = float(np.mean(y))
+    slope, mean = np.polyfit(y - ym, s_px, 1) if np.ptp(y) > BLUR_TREND_MM else (0.0, float(np.median(s_px)))
+    return lambda yy: mean + slope * (np.asarray(yy) - ym)
 
 
 def _package_of(p: Path, gray, H, cam, manifest: dict):
@@ -678,7 +693,7 @@ def read_photos(photos, manifest_path, out_dir, *, design=None, calibration=None
             atomic_write_text(prof_dir / name, "y_mm,z_mm\n" + "".join(
                 f"{a:.3f},{b:.4f}\n" for a, b in zip(r.y, z)))
             rows.append(f"{name},{t['x_mm']},design")
-            bands = reading_bands(r)
+            bands = reading_bands(r, (options or ReadOptions()).void_k)
             annotate(ph, r, r.H, r.camera, bands, stage / f"{t['id']}_annotated.jpg")
             summary.append({**r.info, "x_mm": t["x_mm"], "bands": bands,
                             "void_floor_mm": VOID_FLOOR_MM})
