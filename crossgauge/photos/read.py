@@ -13,11 +13,21 @@ The model: plate (level P + P' (z - z_e)) above z_e, the lit gap (level G) betwe
 (level R + R' (z - z_r)) below z_r, each step blurred by a Gaussian of sigma (the photo's
 blur, mm): with S_e = S((z - z_e)/sigma), S_r = S((z_r - z)/sigma), S the normal CDF,
     I(z) = G (1 - S_e - S_r) + (P + P' (z - z_e)) S_e + (R + R' (z - z_r)) S_r
-(the slopes take up uneven light and rust across the profile). Wide gaps (the bridges over the flangeways, deep voids) fix sigma and
-the gap brightness G(y) (the backlight); then every profile is fitted for z_e and z_r
-with P and R free (variable projection: P, R by linear least squares inside a damped
-Gauss-Newton on z_e, z_r). A gap narrower than the blur leaves only its dimmed peak,
-which with G known still gives its width. gap = z_e - z_r >= 0.
+(the slopes take up uneven light and rust across the profile). The blur is isotropic in
+the image (px): its sigma_px, a straight line along the plate (defocus follows the plate's
+distance), is fitted to the edges of the wide gaps (the bridges over the flangeways, deep
+voids), and each profile's sigma in mm follows from the plate-plane metric of the
+homography and the lens and the edge's slope (_spread_mm_per_px); it is then scaled to the
+photo's contact steps (the median blur of the contact model fitted to the profiles whose
+gap reads below half the blur). With sigma and the gap brightness G(y) known every profile
+is fitted for z_e and z_r with P and R free (variable projection: P, R by linear least
+squares inside a damped Gauss-Newton on z_e, z_r). A gap narrower than the blur shows only
+as the step narrowing (the blurred two-edge profile's second moment is sigma^2 - kappa
+gap^2, kappa = (G - P)(G - R)/(P - R)^2), so gaps below UNRESOLVED blurs are read as the
+signed squared gap q of least residual (q < 0: a step wider than the blur), which noise
+about contact leaves centred on zero; the gap is sign(q) sqrt(|q|). Per band
+(reading_bands) a void needs its smoothed q above VOID_K times the band's own scatter and
+its depth at VOID_FLOOR_MM.
 
 Uncertainty (mm, 1 sigma) of a gap: the fit's standard error (residual scatter and the
 Jacobian) combined with the scale error of the marker fit: a corner off by the fit's RMS
@@ -28,7 +38,8 @@ z_r together and does not change the gap).
 Refusals (PhotoError, exit 2): unreadable image; no or too few markers (< MIN_MARKERS of
 the plate's 4); markers of several templates or of a template the manifest does not
 have; too oblique (tilt > max_tilt_deg); too blurred (sigma > max_blur_mm); the plate
-edge seen where the template's is not (another design's plate with the same number).
+edge seen where the template's is not (another design's plate with the same number);
+package markers (markers.py) coding another package than the manifest's, or not seen.
 """
 
 from __future__ import annotations
@@ -40,7 +51,8 @@ import numpy as np
 
 from ..errors import CrossgaugeError
 from .camera import Camera, phone_camera
-from .markers import MARKERS_PER_PLATE, aruco_dictionary, template_of
+from .markers import (DICTIONARY, MARKERS_PER_PLATE, PACKAGE_BASE, PACKAGE_DICTIONARY, aruco_dictionary,
+                      template_of)
 from .render import VOID_FLOOR_MM, band_voids
 
 COLUMN_MM = 0.5  # lateral step of the profiles: 2 per compare bin (1 mm)
@@ -49,7 +61,18 @@ ABOVE_MM = 1.5  # profile from this far above the template's edge ...
 BELOW_MM = 4.0  # ... to this far below it: the deepest void read
 END_CLEAR_MM = 1.0  # band ends: the edge steps up to the bridges there; profiles keep clear
 PASS1_EVERY = 4
-CONTACT_F = 25.0  # F statistic (1, n - 6): a gap must lower the residual this much (5 sigma) to count
+SMOOTH_PROFILES = 5  # running median along the edge: 2 mm at COLUMN_MM, a fifth of the narrowest void bar (10 mm)
+# a band has a void only where its smoothed squared gap exceeds VOID_K times its own
+# scatter (3 sigma: a band of ~100 profiles smoothed in fives has ~20 independent values,
+# and the chance that noise alone puts one of them 3 sigma high is 20 x 0.13 % = 3 %) and
+# its depth reaches render.VOID_FLOOR_MM (the 0.1 mm feeler gauge, below which the truth
+# gives a void no width either): the bench (bench/check_photos.py) finds unworn bands
+# reading up to 0.07-0.1 mm where the plate edge is steep near a band's end (a step a few
+# per cent narrower than the blur model there, the same over several millimetres: not
+# noise), so the floor, not the scatter, is what keeps them from reading as voids
+VOID_K = 3.0
+BLUR_TREND_MM = 20.0  # wide gaps over less than this (a tenth of a plate) give the blur no slope
+UNRESOLVED = 1.2  # gaps below this many blur sigmas are read as a signed squared gap (_signed_gap_rss)
 MIN_MARKERS = 3  # of 4: three give 12 corners, the homography's 8 unknowns with margin
 
 
@@ -66,12 +89,14 @@ class ReadOptions:
     a 0.1 mm gap dims below the noise. max_marker_rms_px [2.0]: corners off the fitted
     plane by more (a bent plate, a wrong calibration) are refused. max_edge_offset_mm
     [0.5]: the seen edge's median distance from the template's edge beyond which the
-    photo is of another plate."""
+    photo is of another plate. void_k [VOID_K = 3]: a band's void must stand this many
+    times its own scatter above contact (reading_bands)."""
 
     max_tilt_deg: float = 40.0
     max_blur_mm: float = 0.35
     max_marker_rms_px: float = 2.0
     max_edge_offset_mm: float = 0.5
+    void_k: float = VOID_K
 
 
 @dataclass
@@ -86,12 +111,12 @@ class PhotoReading:
     camera: Camera  # the lens model used (calibration or nominal with fitted k1)
 
 
-def _detect(gray):
+def _detect(gray, dictionary: str = DICTIONARY):
     import cv2
 
     params = cv2.aruco.DetectorParameters()
     params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
-    det = cv2.aruco.ArucoDetector(aruco_dictionary(), params)
+    det = cv2.aruco.ArucoDetector(aruco_dictionary(dictionary), params)
     corners, ids, _ = det.detectMarkers(gray)
     if ids is None:
         return {}
@@ -211,23 +236,83 @@ def _fit(I, z, ze, zr, sigma, G=None, iters=10, fit_sigma=None):
     return theta[:, 0], theta[:, 1], s, c, rms, cov
 
 
-def _contact_rss(I, z, z0, sigma, iters=8):
-    """Residual sum of squares per profile of the contact model: plate on rail, no gap
-    (one blurred step from P + P' (z - z0) above z0 to R + R' (z - z0) below; z0 fitted)."""
+def _contact_fit(I, z, z0, sigma, iters=8):
+    """The contact model per profile, plate on rail with no gap: one blurred step from
+    P + P' (z - z0) above z0 to R + R' (z - z0) below, its place z0 and its blur fitted
+    (damped Gauss-Newton on z0, log sigma; the levels by linear least squares).
+    Returns z0, sigma (mm) and the levels (k, 4): P, R, P', R'."""
 
-    def solve(z0):
-        S = _norm_cdf((z - z0[:, None]) / sigma[:, None])
-        d = z - z0[:, None]
+    def solve(th):
+        s = np.exp(th[:, 1:2])
+        S = _norm_cdf((z - th[:, :1]) / s)
+        d = z - th[:, :1]
         B = np.stack([S, 1 - S, S * d, (1 - S) * d], axis=2)
         A = _gram(B) + 1e-6 * np.eye(4)
         c = np.linalg.solve(A, _bt(B, I))[..., 0]
-        return I - (B @ c[..., None])[..., 0]
+        return I - (B @ c[..., None])[..., 0], c
 
+    theta = np.column_stack([z0, np.log(sigma)])
+    eye = np.eye(2)
     for _ in range(iters):
-        r = solve(z0)
-        J = (solve(z0 + 1e-4) - r) / 1e-4
-        z0 = z0 - np.clip(np.sum(J * r, axis=1) / (np.sum(J * J, axis=1) + 1e-12), -0.5, 0.5)
-    return np.sum(solve(z0) ** 2, axis=1)
+        r, _ = solve(theta)
+        J = np.stack([(solve(theta + h * e)[0] - r) / h for h, e in ((1e-4, eye[0]), (1e-3, eye[1]))], axis=2)
+        JtJ = _gram(J)
+        damp = 1e-2 * np.trace(JtJ, axis1=1, axis2=2)[:, None, None] / 2 * eye + 1e-12 * eye
+        theta = theta + np.clip(-np.linalg.solve(JtJ + damp, _bt(J, r))[..., 0], -0.5, 0.5)
+        theta[:, 1] = np.clip(theta[:, 1], np.log(0.01), np.log(3.0))
+    return theta[:, 0], np.exp(theta[:, 1]), solve(theta)[1]
+
+
+def _parabola_min(x, f):
+    """Per row of f (k, m) sampled at x (m,): where the parabola through the least sample
+    and its neighbours is least (clipped to x's range)."""
+    i = np.clip(np.argmin(f, axis=1), 1, len(x) - 2)
+    rows = np.arange(len(f))
+    x0, x1, x2 = x[i - 1], x[i], x[i + 1]
+    f0, f1, f2 = f[rows, i - 1], f[rows, i], f[rows, i + 1]
+    den = (x0 - x1) * (x0 - x2) * (x1 - x2)
+    a = (x2 * (f1 - f0) + x1 * (f0 - f2) + x0 * (f2 - f1)) / np.where(den == 0, 1e-30, den)
+    b = (x2 ** 2 * (f0 - f1) + x1 ** 2 * (f2 - f0) + x0 ** 2 * (f1 - f2)) / np.where(den == 0, 1e-30, den)
+    xm = np.where(a > 0, -b / (2 * np.where(a == 0, 1e-30, a)), x1)
+    return np.clip(xm, x[0], x[-1])
+
+
+def _signed_root(q):
+    return np.sign(q) * np.sqrt(np.abs(q))
+
+
+def _signed_gap_rss(I, z, c0, sigma, G, kappa, qn, iters=3):
+    """Residual sum of squares per profile (k, len(qn)) of the gap model at signed squared
+    gaps q = qn sigma^2 (mm^2), its place c fitted for each (Gauss-Newton, started from the
+    previous q's) and the levels by linear least squares. q >= 0: plate edge at
+    c + sqrt(q)/2, rail at c - sqrt(q)/2, the lit gap (level G) between, both blurred by
+    sigma; q < 0: one step at c (contact) blurred by sqrt(sigma^2 - kappa q), the width a
+    gap of sqrt(-q) takes off the step (the second moment of the blurred two-edge profile
+    is sigma^2 - kappa gap^2), so that the model is smooth through contact and noise about
+    a contact reads as often below zero as above."""
+    out = np.empty((len(I), len(qn)))
+    c = c0.copy()
+    for iq, t in enumerate(qn):
+        q = t * sigma ** 2
+        half = (0.5 * np.sqrt(np.clip(q, 0.0, None)))[:, None]
+        s = np.sqrt(sigma ** 2 + kappa * np.clip(-q, 0.0, None))[:, None]
+
+        def solve(c):
+            Se = _norm_cdf((z - c[:, None] - half) / s)
+            Sr = _norm_cdf((c[:, None] - half - z) / s)
+            mid = 1.0 - Se - Sr
+            B = np.stack([Se, Sr, Se * (z - c[:, None]), Sr * (z - c[:, None])], axis=2)
+            A = _gram(B) + 1e-6 * np.eye(4)
+            target = I - G[:, None] * mid
+            cc = np.linalg.solve(A, _bt(B, target))[..., 0]
+            return target - (B @ cc[..., None])[..., 0]
+
+        for _ in range(iters):
+            r = solve(c)
+            J = (solve(c + 1e-4) - r) / 1e-4
+            c = c - np.clip(np.sum(J * r, axis=1) / (np.sum(J * J, axis=1) + 1e-12), -0.3, 0.3)
+        out[:, iq] = np.sum(solve(c) ** 2, axis=1)
+    return out
 
 
 def read_photo(path, manifest: dict, camera: Camera | None = None, options: ReadOptions | None = None) -> PhotoReading:
@@ -267,13 +352,11 @@ def read_photo(path, manifest: dict, camera: Camera | None = None, options: Read
     plane = np.vstack([corners[i] for i in ids])
     pix = np.vstack([found[i] for i in ids])
     cam, H, rms = fit_plane(plane, pix, camera, gray.shape)
+    package = manifest.get("package") is not None and _package_of(p, gray, H, cam, manifest)
     tilt = tilt_deg(H)
     if tilt > opt.max_tilt_deg:
         raise PhotoError(f"{p.name}: too oblique: the plate is seen {tilt:.0f} degrees off square "
                          f"(at most {opt.max_tilt_deg:g}): take the photo more square to the plate")
-    if rms > opt.max_marker_rms_px:
-        raise PhotoError(f"{p.name}: the marker corners are {rms:.1f} px off one plane (at most "
-                         f"{opt.max_marker_rms_px:g}): a bent plate or a wrong calibration; check both")
     # profiles across the edge
     edge = np.array(t["edge_mm"], dtype=float)
     y0, y1 = edge[0, 0], edge[-1, 0]
@@ -318,28 +401,47 @@ def read_photo(path, manifest: dict, camera: Camera | None = None, options: Read
                          "(or use the flash with a light background behind the template)")
     # the photo's blur: of the plate edge where it is level (the bridges) or corrected for
     # its slope (an edge at slope s spreads sqrt(1 + s^2) times wider along a profile)
-    widen = np.sqrt(1.0 + _slope(edge, ys) ** 2)
-    sigma = float(np.median(s1[wide, 0] / widen[j][wide]))
+    spread = _spread_mm_per_px(H, cam, ys, ze_design, _slope(edge, ys))
+    blur = _blur_px(ys[j][wide], s1[wide, 0] / spread[j][wide])
+    sigma = float(np.median(blur(ys) * spread))
     if sigma > opt.max_blur_mm:
         raise PhotoError(f"{p.name}: too blurred: the edge is spread over {sigma:.2f} mm (sigma, "
                          f"at most {opt.max_blur_mm:g}): focus on the plate's edge, hold still")
+    # (corners off one plane are checked after the blur: blur is the likelier cause)
+    if rms > opt.max_marker_rms_px:
+        raise PhotoError(f"{p.name}: the marker corners are {rms:.1f} px off one plane (at most "
+                         f"{opt.max_marker_rms_px:g}): a bent plate or a wrong calibration; check both")
     G = np.interp(ys, ys[j][wide], _running_median(c1[wide, 0], 5))
-    # pass 2: every band profile with sigma and G known
+    # pass 2: every band profile, the blur and G known. The blur of the wide gaps' edges
+    # is scaled to that of the photo's contact steps (plate on rail, the commonest profile
+    # in a band), measured by the contact model with its blur free over the profiles whose
+    # gap reads below half the blur: a gap narrower than the blur shows only as a step
+    # narrower than the blur, so the reference must be right to a few per cent
     k = np.flatnonzero(in_band)
-    ze, zr, _, _, rms_fit, cov = _fit(I[k], Z[k], ze0[k], zr0[k],
-                                      np.column_stack([sigma * widen[k]] * 2), G=G[k])
+    sig_m = blur(ys[k]) * spread[k]
+    ze, zr, *_ = _fit(I[k], Z[k], ze0[k], zr0[k], np.column_stack([sig_m] * 2), G=G[k])
+    _, sig_c, lev = _contact_fit(I[k], Z[k], 0.5 * (ze + zr), sig_m)
+    small = ze - zr < 0.5 * sig_m
+    contact_blur = float(np.median(sig_c[small] / sig_m[small])) if small.sum() >= 10 else 1.0
+    sig_m = sig_m * contact_blur
+    ze, zr, _, _, rms_fit, cov = _fit(I[k], Z[k], ze, zr, np.column_stack([sig_m] * 2), G=G[k], iters=6)
     var_gap = cov[:, 0, 0] + cov[:, 1, 1] - 2 * cov[:, 0, 1]
     gap = np.clip(ze - zr, 0.0, None)
-    # a gap only where it explains the profile significantly better than contact does
-    # (F test of the one extra parameter at the CONTACT_F level)
-    n_s = Z.shape[1]
-    rss_gap = rms_fit ** 2 * n_s
-    rss_contact = _contact_rss(I[k], Z[k], 0.5 * (ze + zr), sigma * widen[k])
-    f = (rss_contact - rss_gap) / np.maximum(rss_gap / (n_s - 6), 1e-12)
-    gap = np.where(f > CONTACT_F, gap, 0.0)
+    # gaps below UNRESOLVED blurs: the signed squared gap of least residual (_signed_gap_rss),
+    # so that noise about contact reads as often below zero as above
+    u = gap < UNRESOLVED * sig_m
+    if u.any():
+        P, R = lev[u, 0], lev[u, 1]
+        kappa = np.clip((G[k][u] - P) * (G[k][u] - R) / np.maximum(P - R, 1.0) ** 2, 0.1, 10.0)
+        tg = np.linspace(-UNRESOLVED, UNRESOLVED, 13)
+        qn = np.sign(tg) * tg ** 2  # q / sigma^2
+        rss = _signed_gap_rss(I[k][u], Z[k][u], 0.5 * (ze[u] + zr[u]), sig_m[u], G[k][u], kappa, qn)
+        gap[u] = _signed_root(_parabola_min(qn, rss)) * sig_m[u]
     offset = float(np.median(ze - ze_design[k]))
     if abs(offset) > opt.max_edge_offset_mm:
         _wrong_plate(p, n, offset)
+    if isinstance(package, str):
+        raise PhotoError(package)
     size_mm = float(np.mean([np.ptp(corners[i][:, 0]) for i in ids]))
     scale_rel = rms * float(np.median(mm_per_px)) / size_mm
     sd = np.sqrt(np.clip(var_gap, 0, None) + (gap * scale_rel) ** 2)
@@ -350,6 +452,58 @@ def read_photo(path, manifest: dict, camera: Camera | None = None, options: Read
             f"nominal phone camera (26 mm equivalent), k1 fitted = {cam.dist[0]:.4f}",
             "edge_offset_mm": round(offset, 4)}
     return PhotoReading(t, ys[k], gap, sd, ze, info, H, cam)
+
+
+def _spread_mm_per_px(H, cam, ys, zs, slope) -> np.ndarray:
+    """mm along z, at plate points (ys, zs), of a blur of one pixel (sigma) across an edge of
+    slope dz/dy: an isotropic image blur of sigma_px is, in the plate plane, a Gaussian of
+    covariance sigma_px^2 A^-1 A^-T (A = d(u, v)/d(y, z), px/mm, from the homography and
+    the lens); an edge z = z0 + s y seen along z spreads by sqrt(n^T C n) with n = (-s, 1)."""
+    h = 0.05
+    def uv(dy, dz):
+        return np.column_stack(cam.distort(*_apply(H, np.column_stack([ys + dy, zs + dz]))))
+    dy = (uv(h, 0) - uv(-h, 0)) / (2 * h)
+    dz = (uv(0, h) - uv(0, -h)) / (2 * h)
+    A = np.stack([dy, dz], axis=2)  # (k, 2 [u, v], 2 [y, z])
+    Ai = np.linalg.inv(A)
+    C = Ai @ Ai.transpose(0, 2, 1)
+    n = np.column_stack([-slope, np.ones_like(slope)])
+    return np.sqrt(np.einsum("ki,kij,kj->k", n, C, n))
+
+
+def _blur_px(y, s_px):
+    """The blur (Gaussian sigma, px) along the plate: a straight line in y least-squares
+    fitted to the wide gaps' edge blur s_px at y (a tilted plate's distance from the
+    camera, hence its defocus, changes linearly along it); a constant (their median) when
+    the wide gaps span less than BLUR_TREND_MM, too short a base for a slope."""
+    s_px = np.asarray(s_px, float)
+    ym = float(np.mean(y))
+    slope, mean = np.polyfit(y - ym, s_px, 1) if np.ptp(y) > BLUR_TREND_MM else (0.0, float(np.median(s_px)))
+    return lambda yy: mean + slope * (np.asarray(yy) - ym)
+
+
+def _package_of(p: Path, gray, H, cam, manifest: dict):
+    """Refuse (PhotoError) a plate whose package markers (markers.py) code another package
+    number than the manifest's. Returns True when they code the manifest's, else the
+    reason (str) they could not be read, which read_photo gives once the photo's other
+    checks (tilt, blur) have passed: those name the likelier fault."""
+    want = manifest["package"]["number"]
+    design = manifest.get("design") or {}
+    given = f"{design.get('name')} {design.get('hash')}, package {want}"
+    found = _detect(gray, PACKAGE_DICTIONARY)
+    if len(found) != 2:
+        return (f"{p.name}: {len(found)} package markers seen (2 on every plate of {given}): "
+                "a plate of another or an older package, or the markers covered: photograph a "
+                "plate of this package with its markers free of glare and dirt")
+    centres = np.array([c.mean(axis=0) for c in found.values()])
+    q = np.linalg.solve(H, np.vstack([cam.undistort(centres).T, np.ones(2)]))
+    left, right = (i for _, i in sorted(zip(q[0] / q[2], found)))
+    got = left * PACKAGE_BASE + right
+    if got != want:
+        raise PhotoError(f"{p.name}: a plate of another package: its markers code package {got}, the "
+                         f"templates given are {given}: give --templates the package the plate was made "
+                         "with (its manifest.json's package number)")
+    return True
 
 
 def _wrong_plate(p: Path, n: int, offset: float):
@@ -407,21 +561,36 @@ def _running_median(a, w):
     return median_filter(a, size=w, mode="nearest")
 
 
-def reading_bands(reading: PhotoReading) -> list[dict]:
-    """Per band: void depth, its y, void width (mm; render.band_voids) and the depth's
-    uncertainty (mm): the median 1-sigma of the gap fit over the void itself (where the gap
-    is at least half the void's depth), over the whole band when it has no void. (Where
-    plate and rail touch, the fit cannot pin a gap that is not there: its sigma there says
-    nothing about the depth of a void beside it.)"""
-    gap = _running_median(reading.gap, 5)
-    out = band_voids(reading.y, gap, reading.template["bands_mm"], VOID_FLOOR_MM)
-    for b in out:
-        a, c = b["band_mm"]
+def reading_bands(reading: PhotoReading, void_k: float = VOID_K, void_floor_mm: float = VOID_FLOOR_MM) -> list[dict]:
+    """Per band: void depth, its y, void width (mm; render.band_voids on the gap smoothed
+    by a running median of SMOOTH_PROFILES profiles) and the depth's uncertainty (mm).
+
+    The decision is made on the squared gap q = gap |gap| (signed), whose noise about
+    contact is Gaussian (the gap's, its square root, is not): the band's scatter of q is
+    1.4826 x the median absolute difference of neighbouring profiles over sqrt(2), and
+    that of its running median 1.2533 / sqrt(SMOOTH_PROFILES) of it. A band has a void
+    only where the smoothed q exceeds void_k times that and its depth reaches
+    void_floor_mm; else it reports depth 0 and width 0 (no void). The uncertainty is the
+    larger of the fit's 1 sigma at the deepest point and the scatter's."""
+    out = []
+    for a, c in reading.template["bands_mm"]:
         m = (reading.y >= a) & (reading.y <= c)
-        depth = b.get("void_depth_mm") or 0.0
-        void = m & (gap >= 0.5 * depth) if depth > 0 else m
-        m = void if void.any() else m
-        b["uncertainty_mm"] = round(float(np.median(reading.gap_sd[m])), 4) if m.any() else None
+        if m.sum() < 3:
+            b = band_voids(reading.y[m], reading.gap[m], [(a, c)], void_floor_mm)[0]
+            out.append({**b, "uncertainty_mm": None})
+            continue
+        g = reading.gap[m]
+        q = g * np.abs(g)
+        smooth_q = _running_median(q, SMOOTH_PROFILES)
+        smooth = _signed_root(smooth_q)
+        b = band_voids(reading.y[m], smooth, [(a, c)], void_floor_mm)[0]
+        sd_q = 1.4826 * float(np.median(np.abs(np.diff(q)))) / np.sqrt(2) * 1.2533 / np.sqrt(SMOOTH_PROFILES)
+        i = int(np.argmax(smooth_q))
+        depth = b["void_depth_mm"]
+        b["uncertainty_mm"] = round(max(sd_q / max(2 * depth, np.sqrt(sd_q)), float(reading.gap_sd[m][i])), 4)
+        if smooth_q[i] <= void_k * sd_q or depth < void_floor_mm:
+            b["void_depth_mm"], b["void_width_mm"] = 0.0, 0.0
+        out.append(b)
     return out
 
 
@@ -524,7 +693,7 @@ def read_photos(photos, manifest_path, out_dir, *, design=None, calibration=None
             atomic_write_text(prof_dir / name, "y_mm,z_mm\n" + "".join(
                 f"{a:.3f},{b:.4f}\n" for a, b in zip(r.y, z)))
             rows.append(f"{name},{t['x_mm']},design")
-            bands = reading_bands(r)
+            bands = reading_bands(r, (options or ReadOptions()).void_k)
             annotate(ph, r, r.H, r.camera, bands, stage / f"{t['id']}_annotated.jpg")
             summary.append({**r.info, "x_mm": t["x_mm"], "bands": bands,
                             "void_floor_mm": VOID_FLOOR_MM})
@@ -535,7 +704,7 @@ def read_photos(photos, manifest_path, out_dir, *, design=None, calibration=None
         atomic_write_text(stage / "photos.json", stable_json.dumps(
             {"schema": "crossgauge.photos/1", "photos": summary,
              "note": "void depth: the largest gap between the seated plate's edge and the rail in "
-                     "a band; width: the band length where the gap exceeds half the depth "
-                     "(and void_floor_mm); "
-                     "uncertainty: 1 sigma (profile fit and marker fit)"}))
+                     "a band (0: no void, see README); width: the band length where the gap exceeds "
+                     "half the depth (0 below void_floor_mm); "
+                     "uncertainty: 1 sigma (profile fit, marker fit and the band's own scatter)"}))
     return {"report": report, "photos": summary}
