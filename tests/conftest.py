@@ -3,7 +3,15 @@
 import os
 from pathlib import Path
 
-import pytest
+# One BLAS / OpenMP thread per test process, set before numpy loads: `make test` runs one
+# process per core (pytest-xdist), and the libraries' own threads on top of those wait
+# for each other on the small solves most tests make (spinning, so it costs CPU): the
+# MAM tests took twice the CPU time with OpenBLAS's default threads on two cores. The
+# tests' subprocesses inherit it; a value set outside is kept.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import pytest  # noqa: E402
 
 
 @pytest.fixture(scope="session")
