@@ -178,6 +178,8 @@ CASES = [
     (["synth-impacts", REF, "--missing", "0.9", "-o", "r.csv"], "--missing"),
     (["synth-impacts", "missing.json", "-o", "r.csv"], "missing.json"),
     (["synth-impacts", REF, "-o", "afile/r.h5"], "is a file"),
+    (["synth-impacts", REF, "--wheel-profiles", "nowhere.whl", "-o", "r.csv"], "nowhere.whl"),
+    (["synth-impacts", REF, "--wheel-weights", "0.5,0.5", "-o", "r.csv"], "--wheel-weights"),
     # predict
     (["predict", "adir", "--design", REF, "-o", "p"], "report.json"),
     (["predict", "missing.ply", "--design", REF, "-o", "p"], "missing.ply"),

@@ -86,3 +86,24 @@ def test_unusable_wheel_profiles_are_refused(testbank, tmp_path, cli):
             "-o", str(tmp_path / "out"))
     assert r.returncode == 2 and "circ_r10.prw" in r.stderr and len(r.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "out").exists()
+
+
+def test_synth_impacts_over_a_fleet_is_located_by_impacts(testbank, tmp_path, cli):
+    """synth-impacts --wheel-profiles: every wheel of the recording rolls on a fleet
+    profile (the truth names it), and `impacts` finds each wheel's impact within the
+    issue's 20 mm of the simulated one."""
+    import json
+
+    rec = tmp_path / "fleet.csv.gz"
+    r = cli("synth-impacts", str(REPO / "optimisation" / "ref.json"), "--wheels", "4", "--wheel-profiles", "S1002",
+            "--wheel-profiles", str(testbank / "profiles" / "Car7216_0001r.whl"), "--seed", "3", "-o", str(rec))
+    assert r.returncode == 0, r.stderr
+    truth = json.loads((tmp_path / "fleet.csv.gz.truth.json").read_text())
+    assert {w["wheel"] for w in truth["wheels"]} <= {"S1002", "Car7216_0001r"} and len(truth["wheels"]) == 4
+    r = cli("impacts", str(rec), "-o", str(tmp_path / "an"))
+    assert r.returncode == 0, r.stderr
+    rows = [ln.split(",") for ln in (tmp_path / "an" / "wheels.csv").read_text().splitlines()]
+    col = rows[0].index("x_mm")
+    got = sorted(float(row[col]) for row in rows[1:] if row[col])
+    want = sorted(w["x_mm"] for w in truth["wheels"])
+    assert len(got) == 4 and max(abs(a - b) for a, b in zip(got, want)) <= 20.0, (got, want)

@@ -94,6 +94,8 @@ def synth_impacts_cmd(
     doubled: float = typer.Option(0.01, "--doubled", help="Probability that a sensor pulse is doubled."),
     noise: float = typer.Option(2.0, "--noise", help="Acceleration noise (m/s^2 rms)."),
     seed: int = typer.Option(0, "--seed", help="Random seed (same seed, same bytes)."),
+    wheel_profiles: Optional[List[str]] = typer.Option(None, "--wheel-profiles", help="The wheels' measured profiles (MiniProf .whl, SIMPACK .prw, s_mm,f_mm .csv), a folder of .whl/.prw files, or S1002 / HIT-standin; repeat for a fleet [default: 25 % new S1002, 75 % HIT stand-in]."),
+    wheel_weights: Optional[str] = typer.Option(None, "--wheel-weights", help="Share of the wheels on each --wheel-profiles profile, comma-separated [default: equal]."),
     force: bool = typer.Option(False, "--force", help="Overwrite existing recording and truth files."),
 ):
     """Synthetic impact recording of trains over a crossing, with each wheel's true impact.
@@ -121,6 +123,13 @@ def synth_impacts_cmd(
     _number(missing, "--missing", "(a probability)", lo=0.0, hi=0.2)
     _number(doubled, "--doubled", "(a probability)", lo=0.0, hi=0.2)
     _number(noise, "--noise", "m/s^2", lo=0.0, hi=200.0)
+    from .predict_cli import _wheel_fleet
+
+    fleet, fleet_weights = _wheel_fleet(wheel_profiles or [], wheel_weights, None, None)
+    if fleet:  # read and checked now: a bad profile is refused before anything is written
+        from .population import Population
+
+        Population(n_wheels=1, wheel_profiles=fleet, wheel_weights=fleet_weights)
     design = _input(design, "design", folder_ok=True)
     if design.is_dir() and not (design / "report.json").is_file():
         raise CrossgaugeError(f"{design} is a folder without report.json: give a design, a slice "
@@ -144,7 +153,8 @@ def synth_impacts_cmd(
     else:
         crossing = load_crossing(design)
     opt = SynthOptions(train=train, wheels=int(n), sample_rate_hz=rate, speed_kmh=speed,
-                       missing=missing, doubled=doubled, noise_ms2=noise, seed=seed)
+                       missing=missing, doubled=doubled, noise_ms2=noise, seed=seed,
+                       wheel_profiles=fleet, wheel_weights=fleet_weights)
     rec, truth = synth_impacts(crossing, opt, progress=_progress(), bar=_bar("passages"))
     write_recording(rec, output, DECIMALS)
     atomic_write_text(truth_path, dumps(truth))

@@ -101,6 +101,10 @@ class SynthOptions:
     missing: float = 0.0                # probability a sensor pulse is missing
     doubled: float = 0.0                # probability a sensor pulse is doubled
     seed: int = 0
+    # the wheels' profiles: a fleet of measured ones (Population.wheel_profiles, shares
+    # wheel_weights) instead of the population's S1002 -> HIT stand-in wear levels
+    wheel_profiles: tuple = ()
+    wheel_weights: tuple | None = None
 
 
 def _icm_axles(n: int) -> np.ndarray:
@@ -180,7 +184,8 @@ def synth_impacts(crossing, opt: SynthOptions, progress=None, bar=None) -> tuple
     for k, tr in enumerate(trains):
         v = tr["speed_kmh"]
         pop = Population(n_wheels=len(tr["axles_m"]), speed_kmh=v, speed_sd_kmh=0.0,
-                         speed_range_kmh=(v, v), seed=opt.seed * 1000 + k)
+                         speed_range_kmh=(v, v), seed=opt.seed * 1000 + k,
+                         wheel_profiles=opt.wheel_profiles, wheel_weights=opt.wheel_weights)
         say(f"train {k + 1} of {len(trains)}: {len(tr['axles_m'])} wheels at {v:g} km/h")
         inner = (lambda d, n, base=done: bar(base + d, total)) if bar else None
         tr["passages"] = run_population(crossing, pop, progress=inner, window_mm=window)
