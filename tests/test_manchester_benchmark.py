@@ -291,3 +291,56 @@ def test_a22_hertz_on_the_flange_flank(a22):
         h = r["hertz"]
         assert _rel(h["approach"], r["ref_approach"]) < NORMAL_TOL, r["y"]
         assert _rel(h["pmax"], r["ref_pmax"]) < NORMAL_TOL, r["y"]
+
+
+def _shared_load(table, force):
+    """Two patches of a one-cell table sharing the normal force `force`: the wheel sinks
+    dz below the first touch, patch k's normal approach is (dz - (z_max - z_k)) cos(gamma_k);
+    dz by bisection. Returns per patch (normal force, maximum pressure 3N/(2 pi a b))."""
+    z, g = table.z_touch[0, 0], table.gamma[0, 0]
+    lg = np.log(LEVELS_MM)
+
+    def patches(dz):
+        out = []
+        for k in range(len(z)):
+            dn = (dz - (z.max() - z[k])) * math.cos(g[k])
+            if dn <= 0:
+                out.append((0.0, 0.0))
+                continue
+            n, a, b = (math.exp(np.interp(math.log(dn), lg, np.log(getattr(table, f)[0, 0, k])))
+                       for f in ("level_n", "level_a", "level_b"))
+            out.append((n, 1.5 * n / (math.pi * a * b)))
+        return out
+
+    lo, hi = 0.0, 1.0
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if sum(n for n, _ in patches(mid)) < force else (lo, mid)
+    return patches(0.5 * (lo + hi))
+
+
+def test_a22_two_patches_at_the_flange_root(testbank):
+    # right wheel at 5 mm: CONTACT's patch has two separate loaded areas (its picture:
+    # one at the flange root, one 9 mm towards the tread), PMAX 1556 MPa at FN 9619 N.
+    # crossgauge finds two patches (0.30 and 0.13 rad, the second 19 µm below the first
+    # touch); the whole load on the first gives 1748 MPa (strip, +12 %). Shared, the
+    # second carries 2.1 kN and the maximum is 1634 MPa (+5.0 %); Hertz shared: 1200 MPa.
+    # Bar 6 %, wider than NORMAL_TOL because the split hangs on the 19 µm offset of the
+    # two first touches (1 µm of profile interpolation moves 0.2 kN between them) and
+    # CONTACT takes both areas in one contact plane (0.29 rad) with its tangential
+    # forces at friction 0.3; crossgauge each in its own plane, normal load only.
+    prof = testbank / "profiles"
+    surf = PlainRailSurface(read_profile(prof / "MBench_UIC60_v3.prr"))
+    side, y, *_, fn, pmax, _ = next(r for r in REF if r[:2] == ("right", 5))
+    posed = _posed_wheel(read_profile(prof / "MBench_S1002_v3.prw"), 1, ROLL[y], YAW_PER_MM * y)
+    found = {}
+    for method in ("strip", "hertz"):
+        t = build_contact_table(surf, posed, np.array([0.0]), np.array([float(y)]), r0=R0, max_patches=2,
+                                normal=method, e_modulus=E_MODULUS, poisson=POISSON, ds=DS)
+        assert t.present[0, 0].all()
+        found[method] = _shared_load(t, fn)
+    print("two patches, (N, pmax MPa) per patch:", found, "CONTACT pmax", pmax)
+    (n1, p1), (n2, p2) = found["strip"]
+    assert min(n1, n2) > 0.1 * fn  # both patches carry load
+    assert _rel(max(p1, p2), pmax) < 0.06
+    assert max(p for _, p in found["hertz"]) < (1 - 2 * NORMAL_TOL) * pmax
