@@ -264,13 +264,15 @@ def test_a22_normal_contact_on_the_tread(a22):
         assert _rel(s["approach"], r["ref_approach"]) < NORMAL_TOL, (r["side"], r["y"])
         assert _rel(s["pmax"], r["ref_pmax"]) < NORMAL_TOL, (r["side"], r["y"])
         if r["side"] == "left" or r["y"] > 1:
-            # the right wheel at 1 mm is on the flange root: a 14 mm long, narrow,
-            # non-elliptic patch whose equivalent ellipse is not its area (-17 %)
+            # the right wheel at 1 mm: CONTACT's patch is pear-shaped (5 mm wide, 7.4 mm
+            # long on its flange side, 1 mm on its field side), its equivalent ellipse is
+            # not its area (-17 %)
             assert _rel(s["area"], r["ref_area"]) < AREA_TOL, (r["side"], r["y"])
 
 
 def test_a22_strip_holds_where_hertz_does_not(a22):
-    # right wheel at 1 mm: the flange root's near-conformal gap; CONTACT 741 MPa. The
+    # right wheel at 1 mm: the near-conformal, pear-shaped patch 9 mm towards the flange
+    # from the taping line; CONTACT 741 MPa. The
     # strip method follows the gap (measured -0.8 %), Hertz from the point curvatures is
     # 9 % low; and at y = 0 (the 15.8 mm wide conformal patch, CONTACT 16.0 µm) Hertz's
     # approach is 9 % high, the strip method's within NORMAL_TOL.
