@@ -5,8 +5,9 @@ optimise --method`` runs): one evaluation = f and every g at one x (a simulation
 once. Peers: COBYQA, COBYLA, SLSQP (finite differences), Nelder-Mead, Powell (exact L1
 penalty) and differential evolution (population 5n, penalty), their settings in
 ``PeerOptions``. MAM: the current defaults (separable quadratic form, 2-sigma noise
-margin), ``MAM-asm`` the same with the regression assembly of forms, ``MAM-old`` the
-forms without the separable quadratic, no margin (the shipped opt1/opt2 path).
+margin, fit-region points re-used after a good approximation), ``MAM-asm`` the same with
+the regression assembly of forms, ``MAM-old`` the forms without the separable quadratic,
+no margin, no re-use (the shipped opt1/opt2 path).
 
 Measures, per run (from its history):
 * evaluations to 1 %: the first evaluation whose TRUE (noise-free) objective is within
@@ -78,12 +79,13 @@ def options(method, budget, seed, base=None):
     base.update(max_evals=budget, seed=seed)
     if method.startswith("MAM"):
         if method != "MAM-old":  # the current defaults for what the shipped files pin
-            for k in ("forms", "noise_margin", "fun_estimate"):
+            for k in ("forms", "noise_margin", "fun_estimate", "reuse_error"):
                 base.pop(k, None)
         else:
             base.setdefault("forms", LEGACY_FORMS)
             base.setdefault("noise_margin", 0.0)
             base.setdefault("fun_estimate", "evaluated")
+            base.setdefault("reuse_error", 0.0)
         if method == "MAM-asm":
             base["assembly"] = True
         return MAMOptions(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in base.items()})

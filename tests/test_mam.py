@@ -220,6 +220,29 @@ def test_fit_region_reuses_points_around_the_box():
     assert per_iter[3.0] < 0.7 * per_iter[1.0], per_iter
 
 
+def test_reuse_after_good_fit_reaches_closed_form_optimum_sooner():
+    # minimise sum x_i subject to mean(1/x_i) <= 1 on [0.25, 4]^8: by the AM-HM inequality
+    # sum x >= n^2 / sum(1/x) >= n, so x* = (1, ..., 1), f* = n = 8 (constraint active).
+    # After a good approximation the fit-region points count towards the plan's span
+    # (MAMOptions.reuse_error): moves need fewer than n + 1 new points, so 1 % of f* is
+    # reached with fewer evaluations than when the in-box points alone must span the box.
+    n = 8
+
+    def first_within_1pct(reuse_error):
+        r = minimize_mam(lambda x: float(np.sum(x)), np.full(n, 3.0), [(0.25, 4.0)] * n,
+                         [lambda x: float(np.mean(1.0 / np.asarray(x)))],
+                         MAMOptions(max_evals=60, reuse_error=reuse_error))
+        hit = next(i + 1 for i, h in enumerate(r.history)
+                   if h["g"][0] <= 1 + 1e-3 and h["f"] <= 1.01 * n)
+        return r, hit
+
+    r, hit = first_within_1pct(0.05)
+    np.testing.assert_allclose(r.x, 1.0, atol=0.05)
+    assert abs(r.fun - n) < 0.01 * n and r.constraints[0] <= 1 + 1e-3
+    _, hit_in_box = first_within_1pct(0.0)
+    assert hit < hit_in_box, (hit, hit_in_box)
+
+
 def _evals_to_optimum(bias, seed, budget=150, tol=0.01):
     """Evaluations until noisy Rosenbrock (1e-3) is within tol of its analytic optimum
     f* = 0 (true f), or None within the budget."""

@@ -8,7 +8,10 @@ limits") of the scaled design space ``u in [0, 1]^n`` (``u = (x - lb) / (ub - lb
    maximin among seeded random candidates, the RNG seeded by ``(options.seed,
    iteration)``, so the plan is a deterministic function of the state) until these hold
    ``max(n + 2, ceil(plan_factor (n + 1)))`` points and the in-box points span the box
-   (full-rank linear design), at least ``min_new_points`` new ones;
+   (full-rank linear design), at least ``min_new_points`` new ones; after an
+   approximation that predicted its optimum well (error <= ``reuse_error``) the
+   fit-region points count towards the span too, so a move needs fewer than n + 1 new
+   points;
 2. the objective and every constraint are approximated by weighted least squares over
    intrinsically linear forms, the form chosen per response by weighted leave-one-out
    cross-validation error, biased towards the quadratic for small n (``quadratic_bias``)
@@ -97,6 +100,17 @@ class MAMOptions:
     77/80/81 -> 63/68/62; 1.0: plain selection)."""
     min_new_points: int = 0
     """New plan points per iteration at least (besides the sub-problem optimum)."""
+    reuse_error: float = 0.05
+    """After an iteration whose approximation error at the new point was <= this (the
+    measure of quality_good), the next plan counts the earlier points of the fit region,
+    not only those inside the box, towards the linear span it needs: the local fit is
+    known to be good, so the points just outside the moved box are re-used and new points
+    are added only to keep the plan's size and span (Toropov's re-use of the history
+    within the move limits). Why 0.05 (= quality_good): noisy cantilever 10-D evaluations
+    to 1 % 175/113/119 -> 89/79/79 (seeds 0-2), the other bench problems within their seed
+    spread; re-use after every not-bad approximation (1.0) gave the cantilever 66/82/64
+    but Rosen-Suzuki 1e-2 17 -> 25 and Hartmann-6 42 -> 54. 0: never (the in-box points
+    alone must span the box; the path of the shipped opt1/opt2 runs)."""
     fit_region: float = 3.0
     """Earlier points within the box scaled by this factor about its centre (per variable,
     >= 1) are fitted and count towards the plan: fewer new points per move (noisy
@@ -523,16 +537,16 @@ def _span_ok(pts, lo, size):
     return s[-1] > 1e-3 * s[0]
 
 
-def _plan(existing, n_inbox, lo, size, n_new_min, n_want, rng, n_max):
+def _plan(existing, n_span, lo, size, n_new_min, n_want, rng, n_max):
     """Greedy maximin new points in the box; returns a list of (n,) scaled points.
 
-    existing: the re-used points, the first n_inbox of them inside the box (the others in
-    the fit region around it); the plan ends when there are n_want points in all and the
-    in-box ones span the box."""
+    existing: the re-used points (those inside the box first, then the others of the fit
+    region); the plan ends when there are n_want points in all and the first n_span
+    existing ones with the new ones span the box."""
     n = lo.size
     cand = lo + rng.random((max(64, 40 * n), n)) * size
     pts = [np.asarray(p) for p in existing]
-    box_pts = pts[:n_inbox]
+    box_pts = pts[:n_span]
     new = []
     while len(new) < n_max and (len(new) < n_new_min or len(pts) < n_want
                                 or not _span_ok(box_pts, lo, size)):
@@ -707,6 +721,8 @@ def minimize_mam(
         raise CrossgaugeError(f"MAMOptions.fun_estimate {opts.fun_estimate!r}: use 'fit' or 'evaluated'")
     if not (isinstance(opts.noise_margin, (int, float)) and opts.noise_margin >= 0):
         raise CrossgaugeError(f"MAMOptions.noise_margin {opts.noise_margin!r}: give a number >= 0 (sigmas)")
+    if not (isinstance(opts.reuse_error, (int, float)) and opts.reuse_error >= 0):
+        raise CrossgaugeError(f"MAMOptions.reuse_error {opts.reuse_error!r}: give a number >= 0 (0: no re-use)")
     if resume and history is None:
         raise CrossgaugeError("resume=True needs history=<path of the JSON-lines file>; pass history")
     x0, lb, ub = _check_inputs(x0, bounds)
@@ -800,6 +816,7 @@ def _mam(run: _Run, x0, opts: MAMOptions, callback=None) -> MAMResult:
     centre = run.U[ib].copy() if ib is not None else u0.copy()
     prev_move = None
     last_fit = None
+    reuse = False  # the last approximation predicted its optimum well (MAMOptions.reuse_error)
     status, k = 3, 0
     for k in range(1, opts.max_iter + 1):
         remaining = opts.max_evals - len(run.records)
@@ -810,7 +827,8 @@ def _mam(run: _Run, x0, opts: MAMOptions, callback=None) -> MAMResult:
         sz = hi - lo
         inbox, near = _near_points(run, lo, sz, opts.fit_region)
         rng = np.random.default_rng([opts.seed, k])
-        new = _plan([run.U[i] for i in inbox + near], len(inbox), lo, sz, opts.min_new_points, n_want,
+        n_span = len(inbox) + (len(near) if reuse else 0)
+        new = _plan([run.U[i] for i in inbox + near], n_span, lo, sz, opts.min_new_points, n_want,
                     rng, remaining - 1)
         if new:
             run.evaluate(new, k, "plan")
@@ -865,6 +883,7 @@ def _mam(run: _Run, x0, opts: MAMOptions, callback=None) -> MAMResult:
                 factor = opts.enlarge if err <= opts.quality_good else 1.0
             else:
                 factor = opts.shrink_inside
+        reuse = opts.reuse_error > 0 and err <= opts.reuse_error
         if same:
             # the optimum is a point already evaluated: the box would repeat unchanged
             factor = min(factor, opts.shrink_inside)
