@@ -243,6 +243,24 @@ def test_reuse_after_good_fit_reaches_closed_form_optimum_sooner():
     assert hit < hit_in_box, (hit, hit_in_box)
 
 
+def test_noise_estimate_is_the_noise_not_the_lack_of_fit():
+    # a response no form reproduces exactly (an exponential of a quadratic) plus Gaussian
+    # noise of known sigma: Approximation.noise, the smallest residual of the forms fitted,
+    # estimates sigma; the residual of a form that misses the curvature is far larger
+    from crossgauge.optimise.approximation import fit_response
+
+    rng = np.random.default_rng(3)
+    sigma, n, m = 0.01, 4, 80
+    c, s = np.full(n, 0.5), np.full(n, 0.4)
+    u = c + (rng.random((m, n)) - 0.5) * s
+    t = (u - c) / s
+    y = np.exp(0.3 * t.sum(axis=1)) + 2.0 * (t**2).sum(axis=1) + sigma * rng.standard_normal(m)
+    a = fit_response(u, y, np.ones(m), c, s, np.ones(n), np.ones(n))
+    assert 0.7 * sigma < a.noise < 1.4 * sigma, a.noise
+    lin = fit_response(u, y, np.ones(m), c, s, np.ones(n), np.ones(n), ("linear",))
+    assert lin.resid > 10 * sigma and lin.noise == lin.resid
+
+
 def _evals_to_optimum(bias, seed, budget=150, tol=0.01):
     """Evaluations until noisy Rosenbrock (1e-3) is within tol of its analytic optimum
     f* = 0 (true f), or None within the budget."""

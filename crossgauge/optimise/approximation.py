@@ -61,12 +61,21 @@ box moves alone (Hartmann-6: bench/bench_optimisers.py, README).
 Optionally (``assembly``) the candidate forms are also combined by regression into an
 :class:`Assembly` (Polynkin and Toropov 2012), which replaces the best single form where
 its error is lower. Every fit also carries ``resid``, its residual RMS with the degrees
-of freedom removed: MAM's estimate of the response's noise.
+of freedom removed, and ``noise``, the smallest ``resid`` of all the candidate forms fitted
+to the same points: MAM's estimate of the response's noise. Why the smallest: a form's
+residual is noise plus what the form misses (lack of fit); the selected form is the best
+predictor, not necessarily the one that misses least, and with 10 variables and a curved
+response (the cantilever's tip deflection) its residual was mostly lack of fit, 0.03-0.1
+against a noise of 0.001, so the noise margin built on it kept every sub-problem optimum
+7-20 % inside the constraint, behind the best point already found. The smallest residual
+is the closest to the noise alone (it still holds the least lack of fit, so it errs on the
+safe side) (noisy cantilever 75 -> 68 evaluations to 1 %, welded beam 1e-2 now within
+1 % in 2 of 3 seeds, every returned point still truly feasible: bench/bench_optimisers.py).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -122,7 +131,8 @@ class Approximation:
     ``alpha``, ``gamma`` (positive-variable map, shape (n,)); ``resid`` (response units):
     the weighted RMS of the fit's own residuals with the degrees of freedom taken out,
     ``sqrt(sum w r^2 / sum w * m / (m - ncoef))``, an estimate of the response's noise
-    (plus what the form misses) used for the returned point's margin (mam).
+    (plus what the form misses); ``noise`` (response units): the smallest ``resid`` of the
+    candidate forms fitted to the same points, the noise estimate MAM's margins use.
     """
 
     form: str
@@ -135,6 +145,7 @@ class Approximation:
     alpha: np.ndarray
     gamma: np.ndarray
     resid: float = 0.0
+    noise: float = 0.0
 
     # --- basis -----------------------------------------------------------------------
     def _phi(self, u: np.ndarray) -> np.ndarray:
@@ -303,12 +314,13 @@ def fit_response(
         e = a.error if (a.form == "quadratic" or not has_quad) else a.error / quadratic_bias
         if best is None or e < best_e * (1 - 1e-12):
             best, best_e = a, e
-    if best is not None and assembly and len(fits) >= 2:
-        asm = _assemble(fits, np.array(loo).T, y, w)
-        if asm is not None and asm.error < best.error * (1 - 1e-12):
-            return asm
     if best is not None:
-        return best
+        noise = min(a.resid for a in fits)
+        if assembly and len(fits) >= 2:
+            asm = _assemble(fits, np.array(loo).T, y, w)
+            if asm is not None and asm.error < best.error * (1 - 1e-12):
+                return replace(asm, noise=noise)
+        return replace(best, noise=noise)
     # too few points for cross-validation: linear, plain residual, minimum-norm
     X = np.hstack([np.ones((m, 1)), _basis("local", u, centre, size, alpha, gamma)])
     sw = np.sqrt(w / np.max(w))
@@ -326,12 +338,14 @@ class Assembly:
     would favour the most flexible form), non-negative so that the assembly stays a blend
     of forms, not an extrapolation of their differences. ``error``: the weighted RMS of
     ``y - sum b_k yhat_(-i),k`` (response units, slightly optimistic: the b_k were fitted
-    to the same LOO predictions); ``resid``: the weighted blend of the parts' resid."""
+    to the same LOO predictions); ``resid``: the weighted blend of the parts' resid;
+    ``noise``: as for :class:`Approximation` (the smallest resid of the forms)."""
 
     parts: tuple
     weights: np.ndarray
     error: float
     resid: float
+    noise: float = 0.0
     form: str = "assembly"
     cv: bool = True
 

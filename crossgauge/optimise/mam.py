@@ -11,7 +11,7 @@ limits") of the scaled design space ``u in [0, 1]^n`` (``u = (x - lb) / (ub - lb
    (full-rank linear design), at least ``min_new_points`` new ones; after an
    approximation that predicted its optimum well (error <= ``reuse_error``) the
    fit-region points count towards the span too, so a move needs fewer than n + 1 new
-   points;
+   points (not for n <= quadratic_plan_max_n, nor once the box is down to min_box);
 2. the objective and every constraint are approximated by weighted least squares over
    intrinsically linear forms, the form chosen per response by weighted leave-one-out
    cross-validation error, biased towards the quadratic for small n (``quadratic_bias``)
@@ -19,7 +19,7 @@ limits") of the scaled design space ``u in [0, 1]^n`` (``u = (x - lb) / (ub - lb
    exponential, inverse, separable quadratic, quadratic; optionally their regression
    assembly); point weights favour points near the current best and feasible points;
 3. the approximate sub-problem (minimise f~ subject to g~_j <= 1 - noise_margin sigma_j
-   inside the box, sigma_j the noise estimate from the fit's residuals) is
+   inside the box, sigma_j the noise estimate from the fits' residuals) is
    solved by scipy SLSQP (or trust-constr) from several starts; if it has no feasible
    point the maximum approximate constraint is minimised instead;
 4. one true evaluation at its optimum;
@@ -100,17 +100,25 @@ class MAMOptions:
     77/80/81 -> 63/68/62; 1.0: plain selection)."""
     min_new_points: int = 0
     """New plan points per iteration at least (besides the sub-problem optimum)."""
-    reuse_error: float = 0.05
+    reuse_error: float = 0.1
     """After an iteration whose approximation error at the new point was <= this (the
     measure of quality_good), the next plan counts the earlier points of the fit region,
     not only those inside the box, towards the linear span it needs: the local fit is
     known to be good, so the points just outside the moved box are re-used and new points
     are added only to keep the plan's size and span (Toropov's re-use of the history
-    within the move limits). Why 0.05 (= quality_good): noisy cantilever 10-D evaluations
-    to 1 % 175/113/119 -> 89/79/79 (seeds 0-2), the other bench problems within their seed
-    spread; re-use after every not-bad approximation (1.0) gave the cantilever 66/82/64
-    but Rosen-Suzuki 1e-2 17 -> 25 and Hartmann-6 42 -> 54. 0: never (the in-box points
-    alone must span the box; the path of the shipped opt1/opt2 runs)."""
+    within the move limits). Why 0.1 (bench/bench_optimisers.py, seeds 0-2, evaluations
+    to 1 %, with the noise estimate of approximation.py): noisy cantilever 10-D
+    175/113/119 -> 68/71/64, no other problem worse; 0.05 gave the cantilever 89/79/79
+    (before the noise estimate), 0.3 Hartmann-6 52 (42 without re-use), re-use after
+    every not-bad approximation (1.0) Rosen-Suzuki 1e-2 25 (17) and Hartmann-6 54: points
+    re-used around a box whose fit is only fair mislead the next fit. Not where the plan
+    is sized for the full quadratic (n <= quadratic_plan_max_n): the linear span does not
+    give the spread the quadratic needs, the re-used sub-problem optima lie along the
+    active constraints (QuadraticLinear: the quadratic became unidentifiable and the box
+    collapsed 0.02 off x*). Nor once the box is down to min_box: at that scale the
+    responses are mostly noise, the re-used points are clustered sub-problem optima and
+    the box collapsed without converging (welded beam 1e-3, seed 2). 0: never (the in-box
+    points alone must span the box; the path of the shipped opt1/opt2 runs)."""
     fit_region: float = 3.0
     """Earlier points within the box scaled by this factor about its centre (per variable,
     >= 1) are fitted and count towards the plan: fewer new points per move (noisy
@@ -157,12 +165,13 @@ class MAMOptions:
     noise_margin: float = 2.0
     """Feasibility margin in noise standard deviations. Each sub-problem asks for
     g~_j <= 1 - noise_margin sigma_j, sigma_j the noise estimate of g_j from that fit's
-    residuals (Approximation.resid), and the returned point is the best feasible one whose
-    every g_j stays noise_margin sigma_j (final fit) below 1 + feas_tol where one exists,
-    else the plain best. Why 2: a point at g = 1 - 2 sigma is truly feasible with ~98 %
-    probability under Gaussian noise; with a noise-free response sigma is the small
-    residual of a good fit and the margin vanishes as the box shrinks. 0: no margin, the
-    plain best feasible point (the path of the shipped opt1/opt2 runs)."""
+    residuals (Approximation.noise: the smallest residual of the forms fitted), and the
+    returned point is the best feasible one whose every g_j stays noise_margin sigma_j
+    (final fit) below 1 + feas_tol where one exists, else the plain best. Why 2: a point
+    at g = 1 - 2 sigma is truly feasible with ~98 % probability under Gaussian noise; with
+    a noise-free response sigma is the small residual of a good fit and the margin
+    vanishes as the box shrinks. 0: no margin, the plain best feasible point (the path of
+    the shipped opt1/opt2 runs)."""
     fun_estimate: str = "fit"
     """``res.fun``: 'fit' = the final objective fit's leave-one-out prediction at res.x
     (the fit of the other nearby points, where res.x is one of the final fit's points;
@@ -805,7 +814,8 @@ def _mam(run: _Run, x0, opts: MAMOptions, callback=None) -> MAMResult:
     lb, ub = run.lb, run.ub
     alpha, gamma = positive_map(lb, ub)
     n_want = max(n + 2, math.ceil(opts.plan_factor * (n + 1)))
-    if "quadratic" in opts.forms and n <= opts.quadratic_plan_max_n:
+    quadratic_plan = "quadratic" in opts.forms and n <= opts.quadratic_plan_max_n
+    if quadratic_plan:
         n_want = max(n_want, (n + 1) * (n + 2) // 2 + 1)
     max_fit = opts.max_fit_points or max(8, 4 * (n + 1))
     qbias = opts.quadratic_bias if n <= opts.quadratic_plan_max_n else 1.0
@@ -860,7 +870,8 @@ def _mam(run: _Run, x0, opts: MAMOptions, callback=None) -> MAMResult:
         starts += [srng.random(n) for _ in range(max(0, opts.n_starts - 2))]
         # noise margin: the sub-problem aims at g~_j <= 1 - noise_margin sigma_j, so that the
         # points near the optimum stay feasible under the noise (MAMOptions.noise_margin)
-        sub_g = gas if opts.noise_margin <= 0 else [_Tightened(ga, opts.noise_margin * ga.resid) for ga in gas]
+        sub_g = gas if opts.noise_margin <= 0 else [_Tightened(ga, opts.noise_margin * ga.noise)
+                                                     for ga in gas]
         u_star = _solve_sub(fa, sub_g, lo, sz, starts[: max(1, opts.n_starts)], opts.subproblem_method)
         u_star = np.clip(u_star, lo, hi)
         # re-use an existing evaluation at exactly this x instead of repeating it
@@ -883,7 +894,8 @@ def _mam(run: _Run, x0, opts: MAMOptions, callback=None) -> MAMResult:
                 factor = opts.enlarge if err <= opts.quality_good else 1.0
             else:
                 factor = opts.shrink_inside
-        reuse = opts.reuse_error > 0 and err <= opts.reuse_error
+        reuse = (opts.reuse_error > 0 and err <= opts.reuse_error and not quadratic_plan
+                 and bool(np.max(size) > opts.min_box))
         if same:
             # the optimum is a point already evaluated: the box would repeat unchanged
             factor = min(factor, opts.shrink_inside)
@@ -938,7 +950,7 @@ def _noise_estimate(last_fit):
     if last_fit is None:
         return None
     fa, gas = last_fit[6], last_fit[7]
-    return float(fa.resid), [float(ga.resid) for ga in gas]
+    return float(fa.noise), [float(ga.noise) for ga in gas]
 
 
 def _safe_best(run, ib, noise, opts):
