@@ -22,7 +22,8 @@ The benchmark problems (crossgauge.optimise.testproblems, the ones MAM was tuned
 Rosenbrock 2-D with absolute noise 1e-3 and 1e-2, the 10-D stepped cantilever with
 relative noise 1e-3 (noisy, constrained). Checked independently of them: Hartmann-6,
 Hartmann-3, Branin (smooth, unconstrained, Dixon and Szegoe 1978), Rosen-Suzuki with noise
-1e-2 and the welded beam with noise 1e-3 and 1e-2 (noisy, constrained).
+1e-2, the welded beam with noise 1e-3 and 1e-2 and the 8-D reciprocal sum with noise 1e-3
+(noisy, constrained; closed-form optimum).
 
 ``--crossing BUDGET``: opt1 and opt2 themselves (``optimisation/opt1.toml``,
 ``opt2.toml``), each method from the problem's start with BUDGET evaluations (one
@@ -48,7 +49,8 @@ import numpy as np
 from crossgauge.optimise.approximation import LEGACY_FORMS
 from crossgauge.optimise.mam import MAMOptions
 from crossgauge.optimise.methods import PeerOptions, minimize
-from crossgauge.optimise.testproblems import Branin, CantileverBeam, Hartmann, RosenSuzuki, Rosenbrock, WeldedBeam
+from crossgauge.optimise.testproblems import (Branin, CantileverBeam, Hartmann, ReciprocalSum, RosenSuzuki,
+                                              Rosenbrock, WeldedBeam)
 
 from _machine import versions as library_versions  # noqa: E402  (bench/ is the script's folder)
 
@@ -70,6 +72,7 @@ PROBLEMS = [
     ("Rosen-Suzuki 1e-2", lambda s: RosenSuzuki(noise=1e-2, seed=s), 200, False, True),
     ("welded beam 1e-3", lambda s: WeldedBeam(noise=1e-3, seed=s), 200, False, True),
     ("welded beam 1e-2", lambda s: WeldedBeam(noise=1e-2, seed=s), 200, False, True),
+    ("reciprocal sum 8-D 1e-3", lambda s: ReciprocalSum(8, noise=1e-3, seed=s), 200, False, True),
 ]
 
 

@@ -12,7 +12,7 @@ from scipy.optimize import minimize
 
 from crossgauge.errors import CrossgaugeError
 from crossgauge.optimise import MAMOptions, make_executor, minimize_mam
-from crossgauge.optimise.testproblems import CantileverBeam, QuadraticLinear, Rosenbrock
+from crossgauge.optimise.testproblems import CantileverBeam, QuadraticLinear, ReciprocalSum, Rosenbrock
 
 
 def test_quadratic_linear_closed_form():
@@ -221,17 +221,16 @@ def test_fit_region_reuses_points_around_the_box():
 
 
 def test_reuse_after_good_fit_reaches_closed_form_optimum_sooner():
-    # minimise sum x_i subject to mean(1/x_i) <= 1 on [0.25, 4]^8: by the AM-HM inequality
-    # sum x >= n^2 / sum(1/x) >= n, so x* = (1, ..., 1), f* = n = 8 (constraint active).
+    # minimise sum x_i subject to mean(1/x_i) <= 1 on [0.25, 4]^8 (ReciprocalSum): by the
+    # AM-HM inequality sum x >= n^2 / sum(1/x) >= n, so x* = (1, ..., 1), f* = n = 8.
     # After a good approximation the fit-region points count towards the plan's span
     # (MAMOptions.reuse_error): moves need fewer than n + 1 new points, so 1 % of f* is
     # reached with fewer evaluations than when the in-box points alone must span the box.
-    n = 8
+    p = ReciprocalSum(8)
+    n = p.n
 
     def first_within_1pct(reuse_error):
-        r = minimize_mam(lambda x: float(np.sum(x)), np.full(n, 3.0), [(0.25, 4.0)] * n,
-                         [lambda x: float(np.mean(1.0 / np.asarray(x)))],
-                         MAMOptions(max_evals=60, reuse_error=reuse_error))
+        r = minimize_mam(p, p.x0, p.bounds, p.constraints, MAMOptions(max_evals=60, reuse_error=reuse_error))
         hit = next(i + 1 for i, h in enumerate(r.history)
                    if h["g"][0] <= 1 + 1e-3 and h["f"] <= 1.01 * n)
         return r, hit

@@ -18,7 +18,7 @@ import hashlib
 import numpy as np
 
 __all__ = ["Rosenbrock", "CantileverBeam", "QuadraticLinear", "Branin", "Hartmann", "RosenSuzuki",
-           "WeldedBeam"]
+           "WeldedBeam", "ReciprocalSum"]
 
 
 def _noise(seed: int, x: np.ndarray, k: int) -> np.ndarray:
@@ -329,3 +329,26 @@ class WeldedBeam(_Noisy):
         pc = 4.013 * E * np.sqrt(t**2 * b**6 / 36.0) / L**2 * (1.0 - t / (2.0 * L) * np.sqrt(E / (4.0 * G)))
         cost2 = 0.10471 * h**2 + 0.04811 * t * b * (14.0 + l)
         return np.array([tau / 13600.0, sigma / 30000.0, h / b, P / pc, delta / 0.25, cost2 / 5.0])
+
+
+class ReciprocalSum(_Noisy):
+    """Minimise f = sum x_i subject to g = mean(1 / x_i) <= 1, n variables on [0.25, 4]^n,
+    x0 = (3, ..., 3) (feasible, f = 3n). Closed form: by the AM-HM inequality sum x >=
+    n^2 / sum(1/x) >= n, with equality only at x* = (1, ..., 1): f* = n, the constraint
+    active (a stiffness-like reciprocal constraint against a linear cost, as in sizing
+    problems). Noise on f is ``noise`` x n (relative to f*), on g ``noise``."""
+
+    def __init__(self, n: int = 8, noise: float = 0.0, seed: int = 0):
+        super().__init__(noise, seed)
+        self.n = n
+        self.f_scale = float(n)
+        self.bounds = [(0.25, 4.0)] * n
+        self.x0 = np.full(n, 3.0)
+        self.f_opt = float(n)
+        self.x_opt = np.ones(n)
+
+    def _f(self, x):
+        return float(np.sum(x))
+
+    def _g(self, x):
+        return np.array([float(np.mean(1.0 / x))])
