@@ -5,8 +5,9 @@ optimise --method`` runs): one evaluation = f and every g at one x (a simulation
 once. Peers: COBYQA, COBYLA, SLSQP (finite differences), Nelder-Mead, Powell (exact L1
 penalty) and differential evolution (population 5n, penalty), their settings in
 ``PeerOptions``. MAM: the current defaults (separable quadratic form, 2-sigma noise
-margin), ``MAM-asm`` the same with the regression assembly of forms, ``MAM-old`` the
-forms without the separable quadratic, no margin (the shipped opt1/opt2 path).
+margin, fit-region points re-used after a good approximation), ``MAM-asm`` the same with
+the regression assembly of forms, ``MAM-old`` the forms without the separable quadratic,
+no margin, no re-use (the shipped opt1/opt2 path).
 
 Measures, per run (from its history):
 * evaluations to 1 %: the first evaluation whose TRUE (noise-free) objective is within
@@ -21,7 +22,8 @@ The benchmark problems (crossgauge.optimise.testproblems, the ones MAM was tuned
 Rosenbrock 2-D with absolute noise 1e-3 and 1e-2, the 10-D stepped cantilever with
 relative noise 1e-3 (noisy, constrained). Checked independently of them: Hartmann-6,
 Hartmann-3, Branin (smooth, unconstrained, Dixon and Szegoe 1978), Rosen-Suzuki with noise
-1e-2 and the welded beam with noise 1e-3 and 1e-2 (noisy, constrained).
+1e-2, the welded beam with noise 1e-3 and 1e-2 and the 8-D reciprocal sum with noise 1e-3
+(noisy, constrained; closed-form optimum).
 
 ``--crossing BUDGET``: opt1 and opt2 themselves (``optimisation/opt1.toml``,
 ``opt2.toml``), each method from the problem's start with BUDGET evaluations (one
@@ -47,7 +49,8 @@ import numpy as np
 from crossgauge.optimise.approximation import LEGACY_FORMS
 from crossgauge.optimise.mam import MAMOptions
 from crossgauge.optimise.methods import PeerOptions, minimize
-from crossgauge.optimise.testproblems import Branin, CantileverBeam, Hartmann, RosenSuzuki, Rosenbrock, WeldedBeam
+from crossgauge.optimise.testproblems import (Branin, CantileverBeam, Hartmann, ReciprocalSum, RosenSuzuki,
+                                              Rosenbrock, WeldedBeam)
 
 from _machine import versions as library_versions  # noqa: E402  (bench/ is the script's folder)
 
@@ -69,6 +72,7 @@ PROBLEMS = [
     ("Rosen-Suzuki 1e-2", lambda s: RosenSuzuki(noise=1e-2, seed=s), 200, False, True),
     ("welded beam 1e-3", lambda s: WeldedBeam(noise=1e-3, seed=s), 200, False, True),
     ("welded beam 1e-2", lambda s: WeldedBeam(noise=1e-2, seed=s), 200, False, True),
+    ("reciprocal sum 8-D 1e-3", lambda s: ReciprocalSum(8, noise=1e-3, seed=s), 200, False, True),
 ]
 
 
@@ -78,12 +82,13 @@ def options(method, budget, seed, base=None):
     base.update(max_evals=budget, seed=seed)
     if method.startswith("MAM"):
         if method != "MAM-old":  # the current defaults for what the shipped files pin
-            for k in ("forms", "noise_margin", "fun_estimate"):
+            for k in ("forms", "noise_margin", "fun_estimate", "reuse_error"):
                 base.pop(k, None)
         else:
             base.setdefault("forms", LEGACY_FORMS)
             base.setdefault("noise_margin", 0.0)
             base.setdefault("fun_estimate", "evaluated")
+            base.setdefault("reuse_error", 0.0)
         if method == "MAM-asm":
             base["assembly"] = True
         return MAMOptions(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in base.items()})

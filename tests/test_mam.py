@@ -12,7 +12,7 @@ from scipy.optimize import minimize
 
 from crossgauge.errors import CrossgaugeError
 from crossgauge.optimise import MAMOptions, make_executor, minimize_mam
-from crossgauge.optimise.testproblems import CantileverBeam, QuadraticLinear, Rosenbrock
+from crossgauge.optimise.testproblems import CantileverBeam, QuadraticLinear, ReciprocalSum, Rosenbrock
 
 
 def test_quadratic_linear_closed_form():
@@ -218,6 +218,46 @@ def test_fit_region_reuses_points_around_the_box():
         r = minimize_mam(p, p.x0, p.bounds, options=MAMOptions(max_evals=60, fit_region=region))
         per_iter[region] = sum(h["kind"] == "plan" for h in r.history) / r.nit
     assert per_iter[3.0] < 0.7 * per_iter[1.0], per_iter
+
+
+def test_reuse_after_good_fit_reaches_closed_form_optimum_sooner():
+    # minimise sum x_i subject to mean(1/x_i) <= 1 on [0.25, 4]^8 (ReciprocalSum): by the
+    # AM-HM inequality sum x >= n^2 / sum(1/x) >= n, so x* = (1, ..., 1), f* = n = 8.
+    # After a good approximation the fit-region points count towards the plan's span
+    # (MAMOptions.reuse_error): moves need fewer than n + 1 new points, so 1 % of f* is
+    # reached with fewer evaluations than when the in-box points alone must span the box.
+    p = ReciprocalSum(8)
+    n = p.n
+
+    def first_within_1pct(reuse_error):
+        r = minimize_mam(p, p.x0, p.bounds, p.constraints, MAMOptions(max_evals=60, reuse_error=reuse_error))
+        hit = next(i + 1 for i, h in enumerate(r.history)
+                   if h["g"][0] <= 1 + 1e-3 and h["f"] <= 1.01 * n)
+        return r, hit
+
+    r, hit = first_within_1pct(0.05)
+    np.testing.assert_allclose(r.x, 1.0, atol=0.05)
+    assert abs(r.fun - n) < 0.01 * n and r.constraints[0] <= 1 + 1e-3
+    _, hit_in_box = first_within_1pct(0.0)
+    assert hit < hit_in_box, (hit, hit_in_box)
+
+
+def test_noise_estimate_is_the_noise_not_the_lack_of_fit():
+    # a response no form reproduces exactly (an exponential of a quadratic) plus Gaussian
+    # noise of known sigma: Approximation.noise, the smallest residual of the forms fitted,
+    # estimates sigma; the residual of a form that misses the curvature is far larger
+    from crossgauge.optimise.approximation import fit_response
+
+    rng = np.random.default_rng(3)
+    sigma, n, m = 0.01, 4, 80
+    c, s = np.full(n, 0.5), np.full(n, 0.4)
+    u = c + (rng.random((m, n)) - 0.5) * s
+    t = (u - c) / s
+    y = np.exp(0.3 * t.sum(axis=1)) + 2.0 * (t**2).sum(axis=1) + sigma * rng.standard_normal(m)
+    a = fit_response(u, y, np.ones(m), c, s, np.ones(n), np.ones(n))
+    assert 0.7 * sigma < a.noise < 1.4 * sigma, a.noise
+    lin = fit_response(u, y, np.ones(m), c, s, np.ones(n), np.ones(n), ("linear",))
+    assert lin.resid > 10 * sigma and lin.noise == lin.resid
 
 
 def _evals_to_optimum(bias, seed, budget=150, tol=0.01):
