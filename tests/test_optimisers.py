@@ -103,6 +103,16 @@ def test_scipy_methods_reach_rosen_suzuki(method):
     assert r.maxcv <= 1e-3 * 10  # feas_tol of the normalised g, in the constraint's units
 
 
+@pytest.mark.parametrize("method", ["cobyla", "cobyqa", "slsqp"])
+def test_a_start_on_the_upper_bounds_moves_into_the_box(method):
+    """An infeasible start on the upper bound of every variable (opt2 starts at opt1, on
+    its grinding bounds, outside its band): the method still reaches the closed-form
+    optimum inside, f = (x-1)^2 + (y-2)^2 with x + y <= 3.5 on [0, 3]^2: (1, 2), f* = 0."""
+    r = minimize(lambda x: (x[0] - 1.0) ** 2 + (x[1] - 2.0) ** 2, [3.0, 3.0], [(0.0, 3.0), (0.0, 3.0)],
+                 [lambda x: (x[0] + x[1]) / 3.5], method=method, options=PeerOptions(max_evals=120))
+    assert r.nfev > 3 and np.allclose(r.x, [1.0, 2.0], atol=2e-2), (r.nfev, r.x, r.message)
+
+
 def _history_of(tmp_path, name, method, executor=None, budget=40, resume=False, stop=None):
     p = WeldedBeam(noise=1e-3, seed=3)
     fun = p if stop is None else _Stopping(p, stop)

@@ -247,6 +247,20 @@ class _Peer:
                     kw["options"] = {"maxiter": opts.max_evals, "ftol": 1e-12, "eps": opts.fd_step}
                 if m and self.method in ("cobyqa", "cobyla", "slsqp"):
                     kw["constraints"] = [{"type": "ineq", "fun": lambda u: 1.0 - self.fg(u)[1]}]
+                x_start = self.u0
+                if self.method == "cobyla":
+                    # COBYLA's first simplex steps +rhobeg along each variable, and its bounds
+                    # are constraints it may step over: from a start on an upper bound (opt2
+                    # starts at opt1, on the grinding bounds) every first step leaves the box,
+                    # is clipped back onto the start, reads no change and COBYLA stops after
+                    # one evaluation. Such a variable is mirrored (v = 1 - u), so that the
+                    # step points into the box; starts further inside are left as they are.
+                    flip = self.u0 + opts.initial_step > 1.0
+                    to_u = lambda v: np.where(flip, 1.0 - np.asarray(v, float), v)  # noqa: E731
+                    fun = (lambda f: lambda v: f(to_u(v)))(fun)
+                    if "constraints" in kw:
+                        kw["constraints"] = [{"type": "ineq", "fun": lambda v: 1.0 - self.fg(to_u(v))[1]}]
+                    x_start = to_u(self.u0)
                 name = {"nelder-mead": "Nelder-Mead", "slsqp": "SLSQP"}.get(self.method, self.method.upper())
                 if self.method == "powell":
                     name = "Powell"
@@ -254,7 +268,7 @@ class _Peer:
 
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")  # bounds/constraint notes of the scipy methods
-                    r = sp_minimize(fun, self.u0, method=name, bounds=bounds, callback=step, **kw)
+                    r = sp_minimize(fun, x_start, method=name, bounds=bounds, callback=step, **kw)
             message = f"{self.method}: {r.message}"
             status = 0 if r.success else 3
         except _Budget:
