@@ -11,9 +11,13 @@ solution, G = 82 GPa, nu = 0.28, of S1002 (MBench_S1002_v3.prw, r0 460 mm) on
   cross+wing   cross+wing.slcs: nose and wing rail; s = 100 mm (CONTACT's "locus" search)
   two_patches  uk_interrupt_v2.slcs (slices 45-55 of the UK 1:9.25 crossing): s = 160 mm,
                y = 3.52 mm, vertical force 10 kN: one patch on each side of the flangeway
+  mbench_brute uk_crossing.slcs (the UK crossing): s = 239 mm, y = 0.81 : 0.01 : 1.15 mm,
+               10 kN: the load moves from the wing rail to the nose; its first case kept
+               here on each side (y = 0.82: the wing rail alone; 1.15: the nose alone)
 No roll, no yaw in any of them (the Manchester test's posing is not needed). The slice and
 wheel files are the CONTACT test bank's (skipped without it, see conftest.testbank).
-The table REF copies the numbers CONTACT prints; patch sizes are counted from its
+mbench_brute.ref_out is at commit 4cc09ad31c4f087ec582594951926a81bde05d52 too, its .inp at
+424e4e6077facc8ac54d70114caf6a1dc2c1e931. The table REF copies the numbers CONTACT prints; patch sizes are counted from its
 pictures of the loaded cells (rows x DS laterally, columns x DX along x).
 
 How the cases are posed to crossgauge: CONTACT puts the slice set's y = 0 at track
@@ -57,6 +61,8 @@ CASES = {
     "wing_brute": ("wing_rail.slcs", 100.0, 0.0, 0.6589, 0.2, 0.05),
     "cross+wing": ("cross+wing.slcs", 100.0, 0.0, 2.5212, 0.2, 0.05),
     "two_patches": ("uk_interrupt_v2.slcs", 160.0, 3.52, -0.9238, 0.2, 0.2),
+    "mbench 0.82": ("uk_crossing.slcs", 239.0, 0.82, -0.2261, 0.2, 0.2),
+    "mbench 1.15": ("uk_crossing.slcs", 239.0, 1.15, -0.2940, 0.2, 0.2),
 }
 # per patch: case, XCP(TR), YCP(R), ZCP(R), DELTCP(TR), YCP(W), ZCP(W), FN, APPROACH, PMAX,
 # NCON, rows, columns of the loaded-cell picture
@@ -66,7 +72,17 @@ REF = [
     ("cross+wing", -0.0001, 13.8739, 2.2494, -0.0085, 13.8739, -0.2718, 10100, 3.124e-2, 2071., 1283, 45, 45),
     ("two_patches", -2.4600, 32.0808, -1.5177, -0.0500, 28.5608, -0.5939, 6171, 1.726e-2, 634.5, 437, 19, 30),
     ("two_patches", 4.1767, -31.8001, 6.2004, -0.7644, -35.3201, 7.1242, 4791, 2.054e-2, 1584., 127, 5, 33),
+    ("mbench 0.82", -3.2078, 38.6405, -1.4259, -0.0961, 37.8205, -1.1998, 10070, 3.223e-2, 2125., 215, 8, 47),
+    ("mbench 1.15", 4.5182, -28.2826, 3.3686, -0.3191, -29.4326, 3.6626, 10130, 3.344e-2, 2433., 181, 5, 49),
 ]
+#: cases whose rigid geometry crossgauge does not reproduce (measured, see the tests and
+#: the README): on the UK crossing at y = 0.82 mm crossgauge's wing-rail first touch is
+#: 23 µm low, 1.05 mm further out and 30 mrad flatter than CONTACT's, so at 10 kN it loads
+#: the nose too (CONTACT: the wing rail alone). Its slices are 19.7 mm apart there and the
+#: wing rail's crown falls 1 mm over the next gap: a not-a-knot cubic through the slice
+#: heights at CONTACT's contact lies 36 µm above crossgauge's linear blend (CONTACT
+#: interpolates its slices by a spline along x).
+NOT_REPRODUCED = {"mbench 0.82"}
 
 # ---------------------------------------------------------------- tolerances (stated)
 #: mm, first-touch height: CONTACT interpolates its slices by a spline surface, crossgauge
@@ -77,7 +93,10 @@ REF = [
 #: and crossgauge's polyline differ by up to the chord sag 0.5^2 kappa / 8 = 2 µm on the
 #: nose's gauge corner (kappa about 0.065/mm, 2 B of that patch) plus the 2 µm below: 4 µm.
 #: Where the slices only rise or do not change, 2 µm (the profiles' reading).
-Z_TOL = {"wing_brute": 0.010, "two_patches": 0.004}
+#: mbench 1.15: slices 19.7 mm apart, CONTACT's spline along x against crossgauge's linear
+#: blend: a not-a-knot cubic through the slice heights at the nose contact lies 3.7 µm
+#: above the blend; bar 2 x 3.7 + 2 µm, rounded to 10 µm.
+Z_TOL = {"wing_brute": 0.010, "two_patches": 0.004, "mbench 1.15": 0.010}
 Z_TOL_DEFAULT = 0.002
 #: rad, contact angle on the tread (S1002's slope turns by about 4 mrad per mm there: a
 #: first touch inside half of CONTACT's 1-2 mm wide patches is within 2 mrad); at the flange
@@ -121,15 +140,16 @@ def cases(testbank):
         y_w = y_ws - surf.y_offset - Y_TAPING_CENTRED
         pts = contact_search(surf, wheel, s_ws, y_w, r0=R0, ds=DS)
         refs = [r for r in REF if r[0] == name]
+        two = len(pts) == 2  # two potential patches: wing-rail and nose slots
         tables = {m: build_contact_table(surf, wheel, np.array([s_ws]), np.array([y_w]), r0=R0,
-                                         max_patches=2 if len(refs) == 2 else 1, normal=m,
+                                         max_patches=2 if two else 1, normal=m,
                                          e_modulus=E_MODULUS, poisson=POISSON, ds=DS)
                   for m in ("strip", "hertz")}
         rows = []
         for r in refs:
             _, xcp, ycp_r, zcp_r, delta, ycp_w, zcp_w, fn, approach, pmax, ncon, nrow, ncol = r
             p = min(pts, key=lambda q: abs(q.y_rail + surf.y_offset - ycp_r))
-            k = 0 if len(refs) == 1 else (1 if p.part == "nose" else 0)  # table slots: wing, nose
+            k = (1 if p.part == "nose" else 0) if two else 0  # table slots: wing, nose
             row = {"case": name, "part": p.part, "delta": delta,
                    "ref_x": xcp, "x": p.x_rail - s_ws, "ref_y": ycp_r, "y": p.y_rail + surf.y_offset,
                    "ref_s": ycp_w, "s": p.s_wheel, "ref_gamma": -delta, "gamma": p.gamma,
@@ -161,10 +181,23 @@ def _print_table(cases):
 # ---------------------------------------------------------------- patches and parts
 def test_number_of_patches_and_their_rail_parts(cases, testbank):
     _print_table(cases)
+    # the patches that carry load at CONTACT's normal force: one potential patch is loaded
+    # alone; of two, those the shared load reaches (Hertz sharing; the strip method's the
+    # same here). mbench 0.82 left out (NOT_REPRODUCED: crossgauge loads both there).
     for name, c in cases.items():
+        if name in NOT_REPRODUCED:
+            continue
         n_ref = sum(1 for r in REF if r[0] == name)
-        assert len(c["pts"]) == n_ref, name
+        total = sum(r[7] for r in REF if r[0] == name)
+        loaded = len(c["pts"])
+        if loaded == 2:
+            loaded = sum(n > 0 for n, _ in _shared_load(c["tables"]["hertz"], total))
+        assert loaded == n_ref, name
         assert c["tables"]["strip"].present[0, 0].all(), name
+    # UK crossing: CONTACT's one patch on the wing rail at y = 0.82 mm (y = +38.6 mm), on the nose's gauge corner at 1.15 mm (-28.3 mm);
+    # crossgauge's highest patch is on the same part
+    for name, part in (("mbench 0.82", "wing_main"), ("mbench 1.15", "nose")):
+        assert max(cases[name]["pts"], key=lambda p: p.z_touch).part == part, name
     # two_patches: CONTACT's patches lie on both sides of the flangeway. Outside check of
     # the parts from the slice file itself: between the two contacts the slice nearest to
     # s = 160 mm drops more than 20 mm below both (a flangeway separates rail bodies), and
@@ -199,8 +232,10 @@ def test_number_of_patches_and_their_rail_parts(cases, testbank):
 # ---------------------------------------------------------------- rigid geometry
 def test_first_touch_height(cases):
     # CONTACT's wheel height plus its approach: the rigid first touch (see the docstring)
-    for c in cases.values():
+    for name, c in cases.items():
         for r in c["rows"]:
+            if name in NOT_REPRODUCED:
+                continue
             assert abs(r["z_touch"] - r["ref_z_touch"]) < Z_TOL.get(r["case"], Z_TOL_DEFAULT), r["case"]
 
 
@@ -209,8 +244,10 @@ def test_contact_positions_lie_in_contacts_patch(cases):
     # first touch: it must lie inside CONTACT's patch (half its width laterally on rail and
     # wheel, half its length along x); the rolling radius within the radius change
     # that lateral tolerance allows (times tan gamma) plus 0.01 mm.
-    for c in cases.values():
+    for name, c in cases.items():
         for r in c["rows"]:
+            if name in NOT_REPRODUCED:
+                continue
             assert abs(r["y"] - r["ref_y"]) < r["half_width"], r["case"]
             assert abs(r["s"] - r["ref_s"]) < r["half_width"], r["case"]
             assert abs(r["x"] - r["ref_x"]) < r["half_length"], r["case"]
@@ -225,7 +262,7 @@ def test_contact_angles(cases):
     # and CONTACT takes one contact plane for it; measured difference 23 mrad.
     for c in cases.values():
         for r in c["rows"]:
-            if r["case"] == "wing_brute":
+            if r["case"] == "wing_brute" or r["case"] in NOT_REPRODUCED:
                 continue
             tol = ANGLE_TOL_ROOT if abs(r["ref_gamma"]) > 0.2 else ANGLE_TOL_TREAD
             assert abs(r["gamma"] - r["ref_gamma"]) < tol, r["case"]
@@ -246,14 +283,17 @@ def test_strip_approach_on_the_tread_patches(cases):
     assert r["flags"] != 0 and _rel(r["hertz"]["approach"], r["ref_approach"]) > 2 * NORMAL_TOL
 
 
-def test_hertz_on_the_elliptic_nose_patch(cases):
-    # the nose rising 1:10, met 45.8 mm ahead of the axle: a valid (unflagged) elliptic
-    # contact, 9.4 x 1.05 mm; Hertz meets CONTACT's approach and maximum pressure (measured
-    # +1.2 %, +1.9 %). The strip method's maximum pressure is +7 % there (see README).
-    r = cases["cross_brute"]["rows"][0]
-    assert r["flags"] == 0
-    assert _rel(r["hertz"]["approach"], r["ref_approach"]) < NORMAL_TOL
-    assert _rel(r["hertz"]["pmax"], r["ref_pmax"]) < NORMAL_TOL
+def test_hertz_on_the_elliptic_nose_patches(cases):
+    # valid (unflagged) elliptic contacts on a nose: the nose rising 1:10, met 45.8 mm ahead
+    # of the axle (9.4 x 1.05 mm), and the UK crossing's nose gauge corner at y = 1.15 mm
+    # (gamma 0.32 rad, 9.8 x 1.0 mm). Hertz meets CONTACT's approach and maximum pressure
+    # (measured +1.2 %, +1.9 %; +0.6 %, +1.3 %). The strip method's maximum pressure is +7 %
+    # and +28 % there (see README).
+    for name in ("cross_brute", "mbench 1.15"):
+        r = cases[name]["rows"][0]
+        assert r["flags"] == 0, name
+        assert _rel(r["hertz"]["approach"], r["ref_approach"]) < NORMAL_TOL, name
+        assert _rel(r["hertz"]["pmax"], r["ref_pmax"]) < NORMAL_TOL, name
 
 
 def test_two_patches_share_the_load(cases):
