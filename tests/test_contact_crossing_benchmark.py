@@ -12,8 +12,8 @@ solution, G = 82 GPa, nu = 0.28, of S1002 (MBench_S1002_v3.prw, r0 460 mm) on
   two_patches  uk_interrupt_v2.slcs (slices 45-55 of the UK 1:9.25 crossing): s = 160 mm,
                y = 3.52 mm, vertical force 10 kN: one patch on each side of the flangeway
   mbench_brute uk_crossing.slcs (the UK crossing): s = 239 mm, y = 0.81 : 0.01 : 1.15 mm,
-               10 kN: the load moves from the wing rail to the nose; its first case kept
-               here on each side (y = 0.82: the wing rail alone; 1.15: the nose alone)
+               10 kN: the load moves from the wing rail to the nose; two of its 35 cases
+               are kept here (y = 0.82: the wing rail alone; 1.15: the nose alone)
 No roll, no yaw in any of them (the Manchester test's posing is not needed). The slice and
 wheel files are the CONTACT test bank's (skipped without it, see conftest.testbank).
 mbench_brute.ref_out is at commit 4cc09ad31c4f087ec582594951926a81bde05d52 too, its .inp at
@@ -182,8 +182,7 @@ def _print_table(cases):
 def test_number_of_patches_and_their_rail_parts(cases, testbank):
     _print_table(cases)
     # the patches that carry load at CONTACT's normal force: one potential patch is loaded
-    # alone; of two, those the shared load reaches (Hertz sharing; the strip method's the
-    # same here). mbench 0.82 left out (NOT_REPRODUCED: crossgauge loads both there).
+    # alone; of two, those the shared load reaches (Hertz sharing). mbench 0.82 left out (NOT_REPRODUCED: crossgauge loads both there).
     for name, c in cases.items():
         if name in NOT_REPRODUCED:
             continue
