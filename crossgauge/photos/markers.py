@@ -125,12 +125,15 @@ class Marker:
 
     def black_polygons(self):
         """The black area as shapely polygons (cells merged; holes where white cells are
-        enclosed)."""
-        from shapely.geometry import Polygon
-        from shapely.ops import unary_union
+        enclosed). Merged once per marker: the plate's DXF and the cutting sheet both
+        draw it."""
+        if "_black" not in self.__dict__:
+            from shapely.geometry import Polygon
+            from shapely.ops import unary_union
 
-        shape = unary_union([Polygon(s) for s in self.cell_squares()])
-        return list(getattr(shape, "geoms", [shape]))
+            shape = unary_union([Polygon(s) for s in self.cell_squares()])
+            self.__dict__["_black"] = list(getattr(shape, "geoms", [shape]))  # frozen: not via setattr
+        return self.__dict__["_black"]
 
 
 MIN_MARKER_MM = 8.0  # smallest marker a narrow plate falls back to: 1.3 mm cells, 10 px at 0.13 mm/px

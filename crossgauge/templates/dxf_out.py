@@ -96,8 +96,8 @@ def _add_marker(msp, marker, off: np.ndarray, r12: bool) -> None:
         # odd-parity fill (hatch style 0): the outer ring external, enclosed white cells holes
         rings = [(poly.exterior, const.BOUNDARY_PATH_EXTERNAL)] + [(r, const.BOUNDARY_PATH_DEFAULT) for r in poly.interiors]
         for ring, flag in rings:
-            pts = [(round(float(a) + off[0], 6), round(float(b) + off[1], 6))
-                   for a, b in np.asarray(ring.coords)[:-1]]
+            # numpy's rounding, as round() of a numpy float gives (one call, not one per value)
+            pts = [tuple(p) for p in np.round(np.asarray(ring.coords)[:-1] + off[:2], 6).tolist()]
             hatch.paths.add_polyline_path(pts, is_closed=True, flags=flag)
 
 
