@@ -227,9 +227,17 @@ class _Peer:
                                            polish=False, init="latinhypercube", callback=step)
             else:
                 kw: dict = {}
-                fun = lambda u: self.fg(u)[0]  # noqa: E731
+                # COBYLA's first simplex steps +rhobeg along each variable, and its bounds are
+                # constraints it may step over: from a start on an upper bound (opt2 starts at
+                # opt1, on the grinding bounds) every first step leaves the box, is clipped
+                # back onto the start, reads no change and COBYLA stops after one evaluation.
+                # Such a variable is mirrored (v = 1 - u) so that the step points into the box;
+                # starts further inside, and the other methods, see u itself.
+                flip = (self.u0 + opts.initial_step > 1.0) & (self.method == "cobyla")
+                to_u = lambda v: np.where(flip, 1.0 - np.asarray(v, float), v)  # noqa: E731
+                fun = lambda v: self.fg(to_u(v))[0]  # noqa: E731
                 if self.method in ("nelder-mead", "powell"):
-                    fun = lambda u: self.penalised(self.fg(u))  # noqa: E731
+                    fun = lambda v: self.penalised(self.fg(to_u(v)))  # noqa: E731
                 if self.method == "nelder-mead":
                     # x0 plus initial_step along each variable (minus where that leaves [0, 1])
                     h = np.where(self.u0 + opts.initial_step <= 1.0, opts.initial_step, -opts.initial_step)
@@ -246,21 +254,8 @@ class _Peer:
                 elif self.method == "slsqp":
                     kw["options"] = {"maxiter": opts.max_evals, "ftol": 1e-12, "eps": opts.fd_step}
                 if m and self.method in ("cobyqa", "cobyla", "slsqp"):
-                    kw["constraints"] = [{"type": "ineq", "fun": lambda u: 1.0 - self.fg(u)[1]}]
-                x_start = self.u0
-                if self.method == "cobyla":
-                    # COBYLA's first simplex steps +rhobeg along each variable, and its bounds
-                    # are constraints it may step over: from a start on an upper bound (opt2
-                    # starts at opt1, on the grinding bounds) every first step leaves the box,
-                    # is clipped back onto the start, reads no change and COBYLA stops after
-                    # one evaluation. Such a variable is mirrored (v = 1 - u), so that the
-                    # step points into the box; starts further inside are left as they are.
-                    flip = self.u0 + opts.initial_step > 1.0
-                    to_u = lambda v: np.where(flip, 1.0 - np.asarray(v, float), v)  # noqa: E731
-                    fun = (lambda f: lambda v: f(to_u(v)))(fun)
-                    if "constraints" in kw:
-                        kw["constraints"] = [{"type": "ineq", "fun": lambda v: 1.0 - self.fg(to_u(v))[1]}]
-                    x_start = to_u(self.u0)
+                    kw["constraints"] = [{"type": "ineq", "fun": lambda v: 1.0 - self.fg(to_u(v))[1]}]
+                x_start = to_u(self.u0)
                 name = {"nelder-mead": "Nelder-Mead", "slsqp": "SLSQP"}.get(self.method, self.method.upper())
                 if self.method == "powell":
                     name = "Powell"
