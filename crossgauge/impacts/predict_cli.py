@@ -12,11 +12,21 @@ from ..cli import _bar, _input, _number, _output_dir, _progress, app
 from ..errors import CrossgaugeError
 
 
-def _wear_levels(text: str) -> tuple:
+def _numbers(text: str) -> tuple:
+    """The comma-separated numbers of an option's text; () if one is not a number."""
     try:
-        levels = tuple(float(v) for v in text.split(",") if v.strip())
+        return tuple(float(v) for v in text.split(",") if v.strip())
     except ValueError:
-        levels = ()
+        return ()
+
+
+def _shares_ok(w: tuple, n: int) -> bool:
+    """One non-negative share per class, not all zero."""
+    return len(w) == n and min(w, default=-1.0) >= 0 and sum(w) > 0
+
+
+def _wear_levels(text: str) -> tuple:
+    levels = _numbers(text)
     if not levels or not all(0.0 <= w <= 1.0 for w in levels):
         raise CrossgaugeError(f"--wear-levels {text}: give comma-separated wear fractions from 0 "
                               "(new S1002) to 1 (HIT stand-in), e.g. 0,0.5,1")
@@ -30,11 +40,8 @@ def _wear_weights(text, levels: tuple):
 
     if text is None:
         return PAPER_WEAR_WEIGHTS if levels == (0.0, 1.0) else None
-    try:
-        w = tuple(float(v) for v in text.split(",") if v.strip())
-    except ValueError:
-        w = ()
-    if len(w) != len(levels) or min(w, default=-1.0) < 0 or sum(w) <= 0:
+    w = _numbers(text)
+    if not _shares_ok(w, len(levels)):
         raise CrossgaugeError(f"--wear-weights {text}: give one non-negative share per wear level "
                               f"({len(levels)} for --wear-levels), not all zero, e.g. 0.25,0.75")
     return w
@@ -54,11 +61,8 @@ def _wheel_fleet(entries: list, weights_text, wear_levels, wear_weights) -> tupl
     paths = wheel_profile_paths(entries)
     if weights_text is None:
         return paths, None
-    try:
-        w = tuple(float(v) for v in weights_text.split(",") if v.strip())
-    except ValueError:
-        w = ()
-    if len(w) != len(paths) or min(w, default=-1.0) < 0 or sum(w) <= 0:
+    w = _numbers(weights_text)
+    if not _shares_ok(w, len(paths)):
         raise CrossgaugeError(f"--wheel-weights {weights_text}: give one non-negative share per wheel profile "
                               f"({len(paths)}: {', '.join(Path(x).stem for x in paths)}), not all zero")
     return paths, w
