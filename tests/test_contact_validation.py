@@ -69,17 +69,32 @@ def _gauge_y(y, z):
     return float(y[i - 1] + (d - z[i - 1]) * (y[i] - y[i - 1]) / (z[i] - z[i - 1]))
 
 
+def _spline_points(profile, step=0.01):
+    """The profile's points joined by the interpolating parametric cubic spline in chord
+    length (not-a-knot), as CONTACT joins profile points (smoothing 0) and crossgauge
+    says it does (Profile.splined); built here with scipy's CubicSpline, sampled every
+    `step` mm of chord. These benchmark files have no kinks on their running surfaces."""
+    from scipy.interpolate import CubicSpline
+
+    y, z = np.asarray(profile.y, dtype=float), np.asarray(profile.z, dtype=float)
+    c = np.concatenate(([0.0], np.cumsum(np.hypot(np.diff(y), np.diff(z)))))
+    keep = np.concatenate(([True], np.diff(c) > 0))
+    cs = CubicSpline(c[keep], np.column_stack([y[keep], z[keep]]))
+    q = cs(np.arange(0.0, c[-1], step))
+    return q[:, 0], q[:, 1]
+
+
 def _brute_first_touch(wheel, rail, y_w, step=0.002):
     """Every separate maximum of the touch height u(y) = z_rail(y) + F(S(y)) of a wheel
-    shifted y_w (mm, towards its field side) over a plain rail, from the raw points:
+    shifted y_w (mm, towards its field side) over a plain rail, from the splined points:
     frame y = 0 at the gauge point, z = 0 at the top, S = y - TAPING_OFF_GAUGE - y_w.
     On a rail uniform along x the first touch is in the axle plane (the wheel circle
     is highest there), so the problem is 2-D. Returns arrays y (frame), u, S, gamma
     (the wheel's slope angle over S ± 0.25 mm) of the maxima, highest first."""
     from scipy.signal import find_peaks
 
-    ry, rz, wy, wz = (np.asarray(a, dtype=float) for a in (rail.y, rail.z, wheel.y, wheel.z))
-    assert np.all(np.diff(ry) > 0) and np.all(np.diff(wy) > 0), "single-valued profiles only"
+    assert np.all(np.diff(rail.y) > 0) and np.all(np.diff(wheel.y) > 0), "single-valued profiles only"
+    (ry, rz), (wy, wz) = _spline_points(rail), _spline_points(wheel)
     y = np.arange(ry[0], ry[-1], step)
     s = y - _gauge_y(ry, rz) - TAPING_OFF_GAUGE - y_w
     on = (s >= wy[0]) & (s <= wy[-1])
@@ -136,7 +151,8 @@ def mbench_sweep(mbench):
         tie = np.nonzero(ub >= ub[0] - TIE_MM)[0]
         k = tie[np.argmin(np.abs(yb[tie] - p.y_rail))]
         pts.append(p)
-        brute.append((ub[0], yb[k], sb[k], gb[k], R0 + float(np.interp(sb[k], wheel.y, wheel.z))))
+        wy, wz = _spline_points(wheel)
+        brute.append((ub[0], yb[k], sb[k], gb[k], R0 + float(np.interp(sb[k], wy, wz))))
     return shifts, pts, brute
 
 

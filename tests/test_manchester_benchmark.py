@@ -112,10 +112,11 @@ def _regime(delta):
 POS_TOL = 2.5 * CELL_MM
 #: rad, contact angle: on the tread a position within POS_TOL on the R300 crown changes
 #: the angle by at most 0.5/300 = 1.7 mrad: bar 2 mrad. Flange root (two contact regions
-#: merged into one CONTACT patch; the angle turns 0.12 rad over the 3 mm root): 10 mrad.
+#: merged into one CONTACT patch; the angle turns 0.12 rad over the 3 mm root, 0.04 rad
+#: per mm): a position within POS_TOL, 0.04 * 0.5 = 20 mrad.
 #: Flank: yaw is not modelled (see the module docstring): CONTACT's flank contact is
 #: 12-17 mm ahead of the axle plane of a wheel yawed 17-24 mrad: bar 20 mrad (1.1 deg).
-ANGLE_TOL = {TREAD: 2e-3, ROOT: 10e-3, FLANK: 20e-3}
+ANGLE_TOL = {TREAD: 2e-3, ROOT: 0.04 * POS_TOL, FLANK: 20e-3}
 def _pos_tol(y):
     return CENTRED_PATCH_WIDTH / 2 if y == 0 else POS_TOL
 

@@ -257,7 +257,8 @@ class PlainRailSurface:
         if isinstance(rail, Profile):
             if rail.kind != "rail":
                 raise ContactSearchError(f"profile {rail.name!r} is a wheel, not a rail: pass a rail profile")
-            y, z, self.name = np.asarray(rail.y), np.asarray(rail.z), rail.name
+            prof = rail.splined() if rail.is_point_data else rail
+            y, z, self.name = np.asarray(prof.y), np.asarray(prof.z), rail.name
         elif isinstance(rail, str) and rail.upper().replace(" ", "") in set(RAIL_HEADS) | {"UIC54", "UIC60"}:
             head = rail_head(rail)
             o = head.outline(-60.0, max_step=0.1)
@@ -271,7 +272,7 @@ class PlainRailSurface:
                 raise ProfileFormatError(
                     f"unknown rail {str(rail)!r}: use 54E1, 60E1, a rail profile file, "
                     "a design .json or a slice set (.slcs)")
-            prof = read_profile(p, kind="rail")
+            prof = read_profile(p, kind="rail").splined()  # point data: joined by their spline
             y, z, self.name = np.asarray(prof.y), np.asarray(prof.z), prof.name
         th = np.arctan(float(inclination))
         c, s = np.cos(th), np.sin(th)

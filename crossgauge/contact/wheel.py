@@ -47,7 +47,9 @@ class Wheel:
         lo, hi = profile.y_range
         n = int(np.floor((hi - lo) / step))
         self.s = lo + step * np.arange(n + 1)
-        f = np.asarray(profile.height(self.s), dtype=float)
+        # point data joined by their spline, not chords (Profile.splined)
+        smooth = profile.splined() if profile.is_point_data else profile
+        f = np.asarray(smooth.height(self.s), dtype=float)
         ok = np.isfinite(f)
         self.s, self.f = self.s[ok], f[ok]
         self.s_min, self.s_max = float(self.s[0]), float(self.s[-1])

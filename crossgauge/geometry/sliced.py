@@ -1,7 +1,8 @@
 """A crossing given as measured or tabulated cross-sections (a slice set).
 
-Each slice's upper surface is put on one lateral grid; between slices the surface is
-interpolated linearly in x at fixed y. That is exact at the slices and, between them,
+Each slice's points are joined by their spline (Profile.splined, as CONTACT joins profile
+points) and its upper surface put on one lateral grid (GRID_DY_MM); between slices the
+surface is interpolated linearly in x at fixed y. That is exact at the slices and, between them,
 as good as the slice spacing allows (a gauge face moving sideways by s/N between slices
 s apart shows as a ramp rather than a moving wall): keep slices dense where the nose
 changes, as measured sets are.
@@ -15,28 +16,36 @@ from functools import cached_property
 import numpy as np
 
 from ..errors import GeometryError
+from ..profiles.profile import KINK_DEG, SPLINE_STEP_MM
 from .section import Section
+
+#: mm, lateral grid of the slices' upper surfaces: the spline step, so the contact search
+#: (lateral steps down to 0.05 mm) sees the splined slices, not chords of 0.25 mm (a 5 mm
+#: nose radius sags 1.6 µm over 0.25 mm: 5 % of a 30 µm approach).
+GRID_DY_MM = SPLINE_STEP_MM
+#: mm, vertex spacing of the solid (mesh) of a slice set.
+SOLID_DY_MM = 0.25
 
 
 def _upper_envelope(y: np.ndarray, z: np.ndarray, grid: np.ndarray, fill: float) -> np.ndarray:
     """z of the highest point of polyline (y, z) over each grid y; `fill` where absent."""
-    if np.all(np.diff(y) >= 0):  # single-valued in y (measured slices are): interpolate
+    if np.all(np.diff(y) >= 0):  # single-valued in y: interpolate
         left = np.interp(grid, y, z)
         right = np.interp(-grid, -y[::-1], z[::-1])  # the top of any vertical face
         return np.where((grid < y[0]) | (grid > y[-1]), fill, np.maximum(left, right))
+    # every (segment, grid point under it) pair at once; a vertical face counts its top
+    y0, y1, z0, z1 = y[:-1], y[1:], z[:-1], z[1:]
+    i0 = np.searchsorted(grid, np.minimum(y0, y1), side="left")
+    i1 = np.searchsorted(grid, np.maximum(y0, y1), side="right")
+    cnt = np.maximum(i1 - i0, 0)
+    seg = np.repeat(np.arange(len(y0)), cnt)
+    gi = np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt) + i0[seg]
+    dy = y1[seg] - y0[seg]
+    flat = dy == 0
+    t = np.where(flat, 0.0, (grid[gi] - y0[seg]) / np.where(flat, 1.0, dy))
+    zz = np.where(flat, np.maximum(z0[seg], z1[seg]), z0[seg] + t * (z1[seg] - z0[seg]))
     out = np.full(grid.shape, -np.inf)
-    for y0, y1, z0, z1 in zip(y[:-1], y[1:], z[:-1], z[1:]):
-        lo, hi = (y0, y1) if y0 <= y1 else (y1, y0)
-        i0 = np.searchsorted(grid, lo, side="left")
-        i1 = np.searchsorted(grid, hi, side="right")
-        if i1 <= i0:
-            continue
-        g = grid[i0:i1]
-        if y1 == y0:  # a vertical face: its top counts
-            zz = np.full_like(g, max(z0, z1))
-        else:
-            zz = z0 + (g - y0) * (z1 - z0) / (y1 - y0)
-        out[i0:i1] = np.maximum(out[i0:i1], zz)
+    np.maximum.at(out, gi, zz)
     return np.where(np.isfinite(out), out, fill)
 
 
@@ -49,7 +58,7 @@ class SlicedCrossing:
 
     kind = "slices"
 
-    def __init__(self, sliceset, x_range: tuple[float, float] | None = None, dy: float = 0.25):
+    def __init__(self, sliceset, x_range: tuple[float, float] | None = None, dy: float = GRID_DY_MM):
         xs = np.asarray(sliceset.x_mm, dtype=float)
         keep = np.ones(len(xs), dtype=bool)
         if x_range is not None:
@@ -61,7 +70,9 @@ class SlicedCrossing:
         self.sliceset = sliceset
         self.name = sliceset.name
         self.x = xs[keep]
-        profiles = [p for p, k in zip(sliceset.slices, keep) if k]
+        # point data joined by their spline (Profile.splined: kinks in a polyline gap
+        # concentrate contact pressure); slices sampled from a formula as they are
+        profiles = [p.splined() if p.is_point_data else p for p, k in zip(sliceset.slices, keep) if k]
         if len(self.x) < 2:
             raise GeometryError(f"slice set {self.name!r} needs at least 2 slices in the range")
         y_lo = min(float(np.min(p.y)) for p in profiles)
@@ -77,7 +88,7 @@ class SlicedCrossing:
 
     @cached_property
     def hash(self) -> str:
-        h = hashlib.sha256()
+        h = hashlib.sha256(f"spline {SPLINE_STEP_MM} {KINK_DEG} grid {self.y[1] - self.y[0]:.6g}".encode())
         h.update(np.ascontiguousarray(self.sliceset.x_mm, dtype="<f8").tobytes())
         for p in self.sliceset.slices:
             h.update(np.ascontiguousarray(p.y, dtype="<f8").tobytes())
@@ -98,7 +109,9 @@ class SlicedCrossing:
     def solid(self, tolerance: float = 0.02):
         from .solid import heightfield_solid
 
-        # The height field has a vertex every 0.25 mm; merging the flat parts within a
-        # quarter of the tolerance cuts the triangles about ninefold (UK 1:9.25 set).
-        solid = heightfield_solid(self.x, self.y, self.z, self.floor_z - 20.0)
+        # a vertex every SOLID_DY_MM (the contact grid is finer than a mesh needs);
+        # merging the flat parts within a quarter of the tolerance cuts the triangles
+        # about ninefold (UK 1:9.25 set).
+        k = max(int(round(SOLID_DY_MM / (self.y[1] - self.y[0]))), 1)
+        solid = heightfield_solid(self.x, self.y[::k], self.z[:, ::k], self.floor_z - 20.0)
         return solid.simplify(tolerance / 4.0)

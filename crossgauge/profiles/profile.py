@@ -18,6 +18,15 @@ from ..errors import ProfileEndError
 
 _KINDS = ("wheel", "rail")
 
+#: mm, arc-length step at which point data are sampled along their spline (`splined`):
+#: a tenth of the narrowest patch half-width that matters (0.5 mm, a nose gauge corner).
+SPLINE_STEP_MM = 0.05
+#: deg, a polyline that turns by more than this at one data point has a kink there (a
+#: wall meeting a top, a machined edge): the spline is split at it rather than rounding it
+#: with an overshoot. Chosen, as CONTACT splits its profile splines at kinks: no rail or
+#: wheel radius of 1 mm or more, sampled at 0.5 mm or finer, turns by 29 deg per point.
+KINK_DEG = 30.0
+
 
 @dataclass(frozen=True)
 class Profile:
@@ -83,6 +92,52 @@ class Profile:
         m = max(int(np.ceil(s[-1] / step)), 1) + 1
         t = np.linspace(0.0, s[-1], m)
         return Profile(self.name, np.interp(t, s, y), np.interp(t, s, z), self.kind, self.source)
+
+    @property
+    def is_point_data(self) -> bool:
+        """True for points read from a file or measured (joined by `splined` where the
+        contact needs a smooth surface); False for profiles sampled from their formulas
+        (source "analytic ..."), whose fine sampling is already exact to 0.1 µm."""
+        return not self.source.startswith("analytic")
+
+    def splined(self, step_mm: float = SPLINE_STEP_MM, kink_deg: float = KINK_DEG) -> "Profile":
+        """The curve through the points as an interpolating parametric cubic spline, sampled
+        every ~``step_mm`` of arc length (and at every data point).
+
+        Why: a contact patch on a nose corner is ~1 mm wide, and point data are 0.2-0.5 mm
+        apart, so joined by straight lines the wheel-rail gap has a kink every few strips;
+        each convex kink concentrates pressure (CONTACT's crossing cases: the maximum
+        pressure 7-64 % off until profiles were splined). CONTACT joins profile points by a
+        parametric smoothing spline in arc length (smoothing 0 = interpolating), split at
+        kinks; this is that spline with smoothing 0 (not-a-knot ends), split where the
+        polyline turns by more than ``kink_deg``. Pieces of fewer than 4 points stay straight.
+        """
+        from scipy.interpolate import make_interp_spline
+
+        if not step_mm > 0:
+            raise ValueError(f"splined: step must be > 0 mm, got {step_mm}")
+        pts = np.column_stack([self.y, self.z])
+        seg = np.diff(pts, axis=0)
+        keep = np.concatenate(([True], np.hypot(seg[:, 0], seg[:, 1]) > 1e-9))
+        pts = pts[keep]
+        seg = np.diff(pts, axis=0)
+        s = np.concatenate(([0.0], np.cumsum(np.hypot(seg[:, 0], seg[:, 1]))))
+        ang = np.arctan2(seg[:, 1], seg[:, 0])
+        turn = np.abs((np.diff(ang) + np.pi) % (2 * np.pi) - np.pi)
+        cuts = np.concatenate(([0], 1 + np.nonzero(turn > np.radians(kink_deg))[0], [len(pts) - 1]))
+        out = [pts[:1]]
+        for i0, i1 in zip(cuts[:-1], cuts[1:]):
+            ss, pp = s[i0:i1 + 1], pts[i0:i1 + 1]
+            m = max(int(np.ceil((ss[-1] - ss[0]) / step_mm)), 1)
+            t = np.union1d(np.linspace(ss[0], ss[-1], m + 1), ss)
+            if len(ss) >= 4:
+                q = make_interp_spline(ss, pp, k=3)(t)
+                q[np.searchsorted(t, ss)] = pp  # the data points exactly
+            else:
+                q = np.column_stack([np.interp(t, ss, pp[:, 0]), np.interp(t, ss, pp[:, 1])])
+            out.append(q[1:])
+        q = np.concatenate(out)
+        return Profile(self.name, q[:, 0], q[:, 1], self.kind, self.source)
 
     def height(self, y) -> np.ndarray:
         """z at lateral position(s) ``y`` (mm) by linear interpolation; NaN outside the range.
