@@ -26,6 +26,11 @@ SPLINE_STEP_MM = 0.05
 #: with an overshoot. Chosen, as CONTACT splits its profile splines at kinks: no rail or
 #: wheel radius of 1 mm or more, sampled at 0.5 mm or finer, turns by 29 deg per point.
 KINK_DEG = 30.0
+#: a segment longer than this many times the profile's median point spacing stays straight
+#: (`splined`): a long segment is a straight face or missing data (a roller's side face
+#: 18 mm long between points 0.25 mm apart), and a spline through it bulges by tenths of a
+#: mm. Chosen: 4x leaves the uneven spacing of measured files (0.1-0.6 mm) to the spline.
+LONG_SEGMENT_FACTOR = 4.0
 
 
 @dataclass(frozen=True)
@@ -110,7 +115,8 @@ class Profile:
         pressure 7-64 % off until profiles were splined). CONTACT joins profile points by a
         parametric smoothing spline in arc length (smoothing 0 = interpolating), split at
         kinks; this is that spline with smoothing 0 (not-a-knot ends), split where the
-        polyline turns by more than ``kink_deg``. Pieces of fewer than 4 points stay straight.
+        polyline turns by more than ``kink_deg`` and at both ends of a segment longer than
+        LONG_SEGMENT_FACTOR x the median spacing. Pieces of fewer than 4 points stay straight.
         """
         from scipy.interpolate import make_interp_spline
 
@@ -124,7 +130,10 @@ class Profile:
         s = np.concatenate(([0.0], np.cumsum(np.hypot(seg[:, 0], seg[:, 1]))))
         ang = np.arctan2(seg[:, 1], seg[:, 0])
         turn = np.abs((np.diff(ang) + np.pi) % (2 * np.pi) - np.pi)
-        cuts = np.concatenate(([0], 1 + np.nonzero(turn > np.radians(kink_deg))[0], [len(pts) - 1]))
+        length = np.diff(s)
+        long = np.nonzero(length > LONG_SEGMENT_FACTOR * np.median(length))[0]
+        cuts = np.unique(np.concatenate(([0], 1 + np.nonzero(turn > np.radians(kink_deg))[0],
+                                         long, long + 1, [len(pts) - 1])))
         out = [pts[:1]]
         for i0, i1 in zip(cuts[:-1], cuts[1:]):
             ss, pp = s[i0:i1 + 1], pts[i0:i1 + 1]
