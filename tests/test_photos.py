@@ -190,3 +190,20 @@ def test_calibrate_camera_recovers_the_camera_that_took_the_board_photos(tmp_pat
     uv = np.array([[a, b] for a in np.linspace(200, 1400, 7) for b in np.linspace(150, 1050, 5)])
     xn = cam.undistort(uv)
     assert np.abs(np.column_stack(got.distort(xn[:, 0], xn[:, 1])) - uv).max() < 1.0
+
+
+@pytest.mark.parametrize("shape", ["cos2", "trapezoid", "narrow", "two"])
+def test_void_width_is_the_full_width_at_half_depth(shape):
+    # analytic gaps sampled every 0.5 mm (the reader's profile spacing): a cos^2 dome of
+    # half-length h (half depth at |y| = h/2: width h), a trapezoid with 2 mm ramps, a
+    # 2.5 mm wide void with 0.5 mm ramps, two domes; each side fitted, the width is the
+    # analytic one within 0.05 mm
+    from crossgauge.photos.read import _half_depth_width
+
+    y = np.arange(-30.0, 30.01, 0.5)
+    dome = lambda c, h, a: np.where(np.abs(y - c) < h, a * np.cos(np.pi * (y - c) / (2 * h)) ** 2, 0.0)
+    gap, width = {"cos2": (dome(0.0, 12.0, 0.14), 12.0),
+                  "trapezoid": (0.3 * np.clip((8.0 - np.abs(y)) / 2.0, 0.0, 1.0), 14.0),
+                  "narrow": (0.25 * np.clip((1.5 - np.abs(y)) / 0.5, 0.0, 1.0), 2.5),
+                  "two": (dome(-12.0, 8.0, 0.2) + dome(12.0, 6.0, 0.2), 14.0)}[shape]
+    assert _half_depth_width(y, gap, gap, float(gap.max())) == pytest.approx(width, abs=0.05)

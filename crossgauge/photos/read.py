@@ -562,8 +562,9 @@ def _running_median(a, w):
 
 
 def reading_bands(reading: PhotoReading, void_k: float = VOID_K, void_floor_mm: float = VOID_FLOOR_MM) -> list[dict]:
-    """Per band: void depth, its y, void width (mm; render.band_voids on the gap smoothed
-    by a running median of SMOOTH_PROFILES profiles) and the depth's uncertainty (mm).
+    """Per band: void depth, its y (mm; render.band_voids on the gap smoothed by a running
+    median of SMOOTH_PROFILES profiles), void width (mm, full width at half depth with each
+    side fitted, `_half_depth_width`) and the depth's uncertainty (mm).
 
     The decision is made on the squared gap q = gap |gap| (signed), whose noise about
     contact is Gaussian (the gap's, its square root, is not): the band's scatter of q is
@@ -590,8 +591,66 @@ def reading_bands(reading: PhotoReading, void_k: float = VOID_K, void_floor_mm: 
         b["uncertainty_mm"] = round(max(sd_q / max(2 * depth, np.sqrt(sd_q)), float(reading.gap_sd[m][i])), 4)
         if smooth_q[i] <= void_k * sd_q or depth < void_floor_mm:
             b["void_depth_mm"], b["void_width_mm"] = 0.0, 0.0
+        else:
+            b["void_width_mm"] = round(_half_depth_width(reading.y[m], g, smooth, depth), 3)
         out.append(b)
     return out
+
+
+#: share of a void's depth between which its side is fitted by a line (`_half_depth_width`)
+SIDE_FIT_RANGE = (0.2, 0.8)
+
+
+def _half_depth_width(y: np.ndarray, gap: np.ndarray, smooth: np.ndarray, depth: float) -> float:
+    """Band length (mm) where the gap exceeds half the void's depth, each crossing of the
+    half-depth level placed by a straight line fitted to the raw gap of that side.
+
+    Why: the width is where a side crosses half the depth, and there the side of a shallow
+    void is gentle (a 0.14 mm dome 12 mm wide rises 0.03 mm per mm) while one profile's
+    gap scatters by about 0.03 mm: the crossing of the smoothed curve moves by millimetres.
+    A line through the profiles of the side between SIDE_FIT_RANGE of the depth, within
+    SIDE_WINDOW of the smoothed crossing (the near-straight middle of a side) averages
+    them. A side with fewer than 3 profiles there (a steep one), or whose line crosses
+    outside half that window, keeps the smoothed crossing."""
+    half = 0.5 * depth
+    above = smooth > half
+    if not above.any():
+        return 0.0
+    edges = np.diff(above.astype(np.int8))
+    starts = list(np.nonzero(edges == 1)[0] + 1)
+    ends = list(np.nonzero(edges == -1)[0] + 1)
+    if above[0]:
+        starts.insert(0, 0)
+    if above[-1]:
+        ends.append(len(above))
+    width = 0.0
+    for i0, i1 in zip(starts, ends):
+        w = max(SIDE_WINDOW[0], SIDE_WINDOW[1] * (y[i1 - 1] - y[i0]))
+        ya = y[i0] if i0 == 0 else _side_crossing(y, gap, smooth, i0, i0 - 1, half, depth, w)
+        yb = y[i1 - 1] if i1 == len(above) else _side_crossing(y, gap, smooth, i1 - 1, i1, half, depth, w)
+        width += max(yb - ya, 0.0)
+    return float(width)
+
+
+#: (mm, share of the void's width): a side is fitted within the larger of these of its
+#: smoothed crossing (`_half_depth_width`)
+SIDE_WINDOW = (1.5, 0.15)
+
+
+def _side_crossing(y, gap, smooth, i_in, i_out, half, depth, window) -> float:
+    """y where the side between samples i_in (above half depth) and i_out (below) crosses
+    `half` (docstring of _half_depth_width)."""
+    t = (smooth[i_in] - half) / (smooth[i_in] - smooth[i_out])
+    ys = float(y[i_in] + t * (y[i_out] - y[i_in]))
+    lo, hi = SIDE_FIT_RANGE[0] * depth, SIDE_FIT_RANGE[1] * depth
+    sel = (np.abs(y - ys) <= window) & (smooth >= lo) & (smooth <= hi)
+    if sel.sum() >= 3:
+        slope, icpt = np.polyfit(y[sel], gap[sel], 1)
+        if slope * (y[i_out] - y[i_in]) < 0:  # falls away from the void, as a side does
+            yc = (half - icpt) / slope
+            if abs(yc - ys) <= 0.5 * window:
+                return float(yc)
+    return ys
 
 
 def _design_of(manifest: dict, manifest_path: Path, design):
