@@ -217,12 +217,14 @@ def contact_cmd(
     x: float = typer.Option(0.0, "--x", help="Axle position x (mm from TP; any value on a plain rail)."),
     y: float = typer.Option(0.0, "--y", help="Lateral wheelset displacement (mm, + towards the field side)."),
     load: float = typer.Option(89000.0, "--load", help="Vertical wheel load (N)."),
+    normal: str = typer.Option("strip", "--normal",
+                               help="Normal contact: strip (from the actual gap, as simulate) or hertz."),
     as_json: bool = typer.Option(False, "--json", help="Print the full report as JSON."),
 ):
     """Quasi-static contact of one wheel on a rail profile or crossing.
 
     Every patch with its contact point on rail and wheel, contact angle, normal force,
-    a, b and p0.
+    a, b and p0 (the strip method's, or Hertz's with --normal hertz).
 
     Example: crossgauge contact --rail optimisation/ref.json --wheel S1002 --x 400 --y 0 --load 89000
     """
@@ -233,6 +235,8 @@ def contact_cmd(
     # beyond ±50 mm the wheel (tread 135 mm) has left the 70 mm rail head
     _number(y, "--y", "mm (lateral wheelset displacement)", lo=-50.0, hi=50.0)
     _number(load, "--load", "N", lo=0.0, lo_open=True)
+    if normal not in ("strip", "hertz"):
+        raise CrossgaugeError(f"--normal {normal!r}: use strip or hertz")
     rail_arg = rail
     if Path(rail).suffix.lower() in (".json", ".slcs") or Path(rail).exists():
         path = _input(Path(rail), "--rail")
@@ -245,7 +249,7 @@ def contact_cmd(
             _number(x, "--x", f"mm from TP on {rail_arg.name} (its modelled length)", lo=lo, hi=hi)
     else:
         _number(x, "--x", "mm")
-    report = contact_report(rail_arg, wheel, x, y, load)
+    report = contact_report(rail_arg, wheel, x, y, load, normal=normal)
     typer.echo(json.dumps(report, indent=2, sort_keys=True) if as_json else format_report(report))
 
 

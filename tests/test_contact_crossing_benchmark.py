@@ -337,3 +337,27 @@ def test_two_patches_share_the_load(cases):
         for r, (n, p) in zip(rows, shared):
             assert _rel(n, r["fn"]) < 1.5 * OFFSET_MM / r["ref_approach"], (method, r["part"])
         assert _rel(shared[1][1], nose["ref_pmax"]) < 0.5 * OFFSET_MM / nose["ref_approach"], method
+
+
+def test_contact_command_shares_the_two_patch_load_as_contact(cases, testbank):
+    # `crossgauge contact` (quasistatic_contact, strip method by default) on two_patches,
+    # loaded with the vertical sum of CONTACT's normal forces (FN cos delta): each patch's
+    # normal force within what the first-touch offset allows (as above), the nose's
+    # maximum pressure within a third of it
+    from crossgauge.contact.quasistatic import contact_report
+
+    fname, s_ws, y_ws, *_ = CASES["two_patches"]
+    c = cases["two_patches"]
+    y_w = y_ws - c["surf"].y_offset - Y_TAPING_CENTRED
+    wheel = read_profile(testbank / "profiles" / "MBench_S1002_v3.prw")
+    refs = [r for r in REF if r[0] == "two_patches"]
+    load = sum(r[7] * math.cos(r[4]) for r in refs)
+    rep = contact_report(c["surf"], wheel, s_ws, y_w, load, r0=R0, e_modulus=E_MODULUS, poisson=POISSON, ds=DS)
+    assert rep["normal_method"] == "strip"
+    loaded = [q for q in rep["patches"] if q["in_contact"]]
+    assert len(loaded) == 2
+    for r in refs:
+        q = min(loaded, key=lambda q: abs(q["rail_contact_mm"]["y"] + c["surf"].y_offset - r[2]))
+        assert _rel(q["normal_force_n"], r[7]) < 1.5 * OFFSET_MM / r[8], q["part"]
+        if q["part"] == "nose":
+            assert _rel(q["p0_mpa"], r[9]) < 0.5 * OFFSET_MM / r[8]

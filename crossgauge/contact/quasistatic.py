@@ -1,9 +1,14 @@
 """Quasi-static normal contact of a loaded wheel on a rail or crossing, every patch.
 
 The wheel is held at axle x (mm) and lateral wheelset displacement y_w (mm) and lowered
-until the vertical components of its Hertz normal forces carry the wheel load:
+until the vertical components of its normal forces carry the wheel load:
 
-    Σ_p N_p cos γ_p = load,   N_p = c_h,p δ_p^1.5,   δ_p = max(z_touch,p − z, 0) · cos γ_p,
+    Σ_p N_p cos γ_p = load,   N_p = N_p(δ_p),   δ_p = max(z_touch,p − z, 0) · cos γ_p,
+
+with N_p(δ) by the strip method over the patch's actual gap (`normal="strip"`, default, as
+`simulate`: crossgauge.contact.normal, through a one-cell contact table, so one patch per
+rail part as in a passage, power laws between its approach levels) or by Hertz from the
+first-touch curvatures (`normal="hertz"`: N_p = c_h,p δ_p^1.5, every potential patch).
 
 z the wheel height (axle height − r0, mm), z_touch,p the height at which patch p first
 touches (crossgauge.contact.search), γ_p its contact angle. Approximation (documented):
@@ -11,9 +16,9 @@ the rigid vertical overlap z_touch − z is turned into the normal approach by c
 for a translation along the normal's vertical component of a locally plane contact);
 the patches are independent (no elastic interaction between them) and the wheelset is
 held laterally (the net lateral force Σ N_p sin γ_p is reported, not balanced). c_h,p is
-the Hertz constant for the patch curvatures A, B (REFERENCE section 3). Where Hertz is
-outside its validity (see search.py flags) the result is reported with
-hertz_valid = false.
+the Hertz constant for the patch curvatures A, B (REFERENCE section 3), reported with
+either method. Where Hertz is outside its validity (see search.py flags) the result is
+reported with hertz_valid = false.
 
 `contact_report(...)` gives the JSON-ready dict the CLI `crossgauge contact` prints.
 """
@@ -39,6 +44,11 @@ from .search import (
 )
 
 __all__ = ["quasistatic_contact", "contact_report", "format_report", "QuasiStaticContact", "CONVENTIONS"]
+
+#: mm, lateral step of the search for one contact (ContactSearch's default 0.25 mm is the
+#: simulate grid's, for speed): a nose gauge-corner patch is ~1 mm wide, and the strip
+#: method needs a few strips across it; CONTACT's test-bank cases use 0.05-0.2 mm.
+QUASISTATIC_DS_MM = 0.05
 
 CONVENTIONS = {
     "frame": "x along the main line from the nose tip TP (mm, + in the facing direction), "
@@ -129,7 +139,7 @@ def _rail_label(rail) -> str:
 
 
 def quasistatic_contact(rail, wheel, x_mm, y_mm, load_n, r0=460.0, e_modulus=210000.0,
-                        poisson=0.3, inclination=0.0, **search_kw) -> QuasiStaticContact:
+                        poisson=0.3, inclination=0.0, normal="strip", **search_kw) -> QuasiStaticContact:
     """Equilibrium contact of `wheel` loaded with `load_n` (N, vertical) on `rail`.
 
     rail : a crossing (load_crossing), "54E1"/"60E1", a rail Profile, a profile file, a
@@ -139,8 +149,15 @@ def quasistatic_contact(rail, wheel, x_mm, y_mm, load_n, r0=460.0, e_modulus=210
         displacement y_w (mm, + towards the field side).
     load_n : vertical wheel load (N, > 0).  r0 : mm.  e_modulus : MPa.  poisson : –.
     inclination : plain-rail cant (e.g. 1/40), ignored for crossings.
+    normal : "strip" (default) or "hertz" (module docstring).
+    search_kw : passed to the search (ds defaults to QUASISTATIC_DS_MM).
     Raises ContactSearchError (a CrossgaugeError) for a non-positive load or no contact.
     """
+    from .tables import NORMAL_METHODS
+
+    if normal not in NORMAL_METHODS:
+        raise ContactSearchError(f"normal method {normal!r}: use one of {', '.join(NORMAL_METHODS)}")
+    search_kw.setdefault("ds", QUASISTATIC_DS_MM)
     load = float(load_n)
     if not (load > 0 and math.isfinite(load)):
         raise ContactSearchError(f"load {load_n!r} N: the wheel load must be a positive number of newtons (e.g. 89000)")
@@ -154,41 +171,93 @@ def quasistatic_contact(rail, wheel, x_mm, y_mm, load_n, r0=460.0, e_modulus=210
     zt = np.array([p.z_touch for p in pts])
     # c_h does not depend on the load: evaluate Hertz once at a unit force
     c_h = np.array([hertz(p.curv_A, p.curv_B, 1.0, e_modulus, poisson).c_h for p in pts])
+    if normal == "hertz":
+        laws = [_hertz_law(c) for c in c_h]
+    else:
+        laws = _strip_laws(surf, wheel, float(x_mm), float(y_mm), pts, r0, e_modulus, poisson, search_kw)
+
+    def approaches(z):
+        return np.maximum(zt - z, 0.0) * cg
 
     def vertical(z):
-        d = np.maximum(zt - z, 0.0) * cg
-        return float(np.sum(c_h * d**1.5 * cg))
+        return float(sum(law(d)[0] * c for law, d, c in zip(laws, approaches(z), cg) if law is not None))
 
-    z_hi = float(zt.max())
+    z_hi = float(max(zt[k] for k, law in enumerate(laws) if law is not None))
     span = 1.0
     while vertical(z_hi - span) < load:
         span *= 2.0
         if span > 1e3:
             raise ContactSearchError("no equilibrium found: the contact stiffness is too low; check the profiles")
     z = brentq(lambda zz: vertical(zz) - load, z_hi - span, z_hi, xtol=1e-12, rtol=1e-14)
-    d = np.maximum(zt - z, 0.0) * cg
-    n = c_h * d**1.5
+    d = approaches(z)
+    n = np.zeros(len(pts))
     a = np.zeros(len(pts))
     b = np.zeros(len(pts))
     p0 = np.zeros(len(pts))
-    for k, p in enumerate(pts):
-        if n[k] > 0:
-            h = hertz(p.curv_A, p.curv_B, float(n[k]), e_modulus, poisson)
-            a[k], b[k], p0[k] = h.a, h.b, h.p0
+    for k, law in enumerate(laws):
+        if law is not None and d[k] > 0:
+            n[k], a[k], b[k] = law(d[k])
+            if normal == "hertz":
+                h = hertz(pts[k].curv_A, pts[k].curv_B, float(n[k]), e_modulus, poisson)
+                a[k], b[k], p0[k] = h.a, h.b, h.p0
+            else:
+                p0[k] = 1.5 * n[k] / (math.pi * a[k] * b[k])
+        else:
+            d[k] = 0.0 if law is None else d[k]
     wname = wheel if isinstance(wheel, str) else getattr(wheel, "name", str(wheel))
     inputs = {"rail": _rail_label(surf), "wheel": str(wname), "x_mm": float(x_mm), "y_mm": float(y_mm),
               "load_n": load, "r0_mm": float(r0), "e_modulus_mpa": float(e_modulus),
               "poisson": float(poisson), "inclination": float(inclination),
-              "y_taping_centred_mm": Y_TAPING_CENTRED}
+              "normal_method": normal, "y_taping_centred_mm": Y_TAPING_CENTRED}
     return QuasiStaticContact(wheel_height=float(z), points=pts, normal_force=n, approach=d,
                               a=a, b=b, p0=p0, c_h=c_h, inputs=inputs)
 
 
+def _hertz_law(c_h):
+    """δ (mm) -> (N, 0, 0): Hertz's N = c_h δ^1.5 (a, b from hertz() at that force)."""
+    return lambda d: (float(c_h * d**1.5), 0.0, 0.0)
+
+
+def _strip_laws(surf, wheel, x, y, pts, r0, e_modulus, poisson, search_kw):
+    """Per search point: δ (mm) -> (N, a, b) by the strip method, or None for a point that
+    carries no patch (one patch per rail part, the highest, as in a passage's table):
+    power laws between the table's approach levels, the end ones extended."""
+    from .normal import LEVELS_MM
+    from .tables import build_contact_table
+
+    t = build_contact_table(surf, wheel, np.array([x]), np.array([y]), r0=r0, max_patches=2,
+                            normal="strip", e_modulus=e_modulus, poisson=poisson, **search_kw)
+    lg = np.log(LEVELS_MM)
+    laws = [None] * len(pts)
+    for k, name in enumerate(t.meta["patch_names"]):
+        if not t.present[0, 0, k]:
+            continue
+        same = [i for i, p in enumerate(pts) if p.part == name]
+        if not same:
+            continue
+        i = min(same, key=lambda i: abs(pts[i].y_rail - float(t.y_rail[0, 0, k])))
+        curves = [np.log(np.maximum(getattr(t, f)[0, 0, k], 1e-300)) for f in ("level_n", "level_a", "level_b")]
+        laws[i] = _power_law(lg, curves)
+    return laws
+
+
+def _power_law(lg, curves):
+    """δ -> tuple of exp(curve) at ln δ: piecewise linear in (ln δ, ln value), the end
+    segments extended (Hertz is a single power law, so it is reproduced exactly)."""
+    def law(d):
+        x = math.log(max(d, 1e-12))
+        j = int(np.clip(np.searchsorted(lg, x) - 1, 0, len(lg) - 2))
+        w = (x - lg[j]) / (lg[j + 1] - lg[j])
+        return tuple(math.exp(c[j] + w * (c[j + 1] - c[j])) for c in curves)
+    return law
+
+
 def contact_report(rail, wheel, x_mm, y_mm, load_n, r0=460.0, e_modulus=210000.0,
-                   poisson=0.3, inclination=0.0, **search_kw) -> dict:
+                   poisson=0.3, inclination=0.0, normal="strip", **search_kw) -> dict:
     """`quasistatic_contact(...)` as a JSON-ready dict (units in the key names)."""
     return quasistatic_contact(rail, wheel, x_mm, y_mm, load_n, r0=r0, e_modulus=e_modulus,
-                               poisson=poisson, inclination=inclination, **search_kw).to_dict()
+                               poisson=poisson, inclination=inclination, normal=normal,
+                               **search_kw).to_dict()
 
 
 def format_report(report: dict) -> str:
@@ -196,7 +265,7 @@ def format_report(report: dict) -> str:
     lines = [f"{report['wheel']} on {report['rail']} at x = {report['x_mm']:g} mm, "
              f"y = {report['y_mm']:g} mm, load {report['load_n']:g} N: wheel height "
              f"{report['wheel_height_mm']:.4f} mm, {report['n_in_contact']} of "
-             f"{report['n_patches']} patches in contact"]
+             f"{report['n_patches']} patches in contact ({report['normal_method']} normal contact)"]
     for q in report["patches"]:
         r = q["rail_contact_mm"]
         w = q["wheel_contact"]
