@@ -58,7 +58,10 @@ class SlicedCrossing:
 
     kind = "slices"
 
-    def __init__(self, sliceset, x_range: tuple[float, float] | None = None, dy: float = GRID_DY_MM):
+    def __init__(self, sliceset, x_range: tuple[float, float] | None = None, dy: float = GRID_DY_MM,
+                 spline: bool = True):
+        """spline: join point-data slices by their spline (False: as polylines, for slices
+        sampled from a design's formulas, e.g. a measured crossing built on the design)."""
         xs = np.asarray(sliceset.x_mm, dtype=float)
         keep = np.ones(len(xs), dtype=bool)
         if x_range is not None:
@@ -68,11 +71,12 @@ class SlicedCrossing:
             keep[:] = False
             keep[lo:hi] = True
         self.sliceset = sliceset
+        self.spline = bool(spline)
         self.name = sliceset.name
         self.x = xs[keep]
         # point data joined by their spline (Profile.splined: kinks in a polyline gap
         # concentrate contact pressure); slices sampled from a formula as they are
-        profiles = [p.splined() if p.is_point_data else p for p, k in zip(sliceset.slices, keep) if k]
+        profiles = [p.splined() if spline and p.is_point_data else p for p, k in zip(sliceset.slices, keep) if k]
         if len(self.x) < 2:
             raise GeometryError(f"slice set {self.name!r} needs at least 2 slices in the range")
         y_lo = min(float(np.min(p.y)) for p in profiles)
@@ -88,7 +92,7 @@ class SlicedCrossing:
 
     @cached_property
     def hash(self) -> str:
-        h = hashlib.sha256(f"spline {SPLINE_STEP_MM} {KINK_DEG} grid {self.y[1] - self.y[0]:.6g}".encode())
+        h = hashlib.sha256(f"spline {self.spline} {SPLINE_STEP_MM} {KINK_DEG} grid {self.y[1] - self.y[0]:.6g}".encode())
         h.update(np.ascontiguousarray(self.sliceset.x_mm, dtype="<f8").tobytes())
         for p in self.sliceset.slices:
             h.update(np.ascontiguousarray(p.y, dtype="<f8").tobytes())

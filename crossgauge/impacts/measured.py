@@ -56,6 +56,10 @@ FILL_MM = 6.0
 #: mm, length over which the deviation returns to the design beyond what was measured:
 #: a 1 mm deviation then slopes by at most 8 mrad, less than a rail joint's dip.
 TAPER_MM = 200.0
+#: mm, lateral grid of a measured crossing's slices: that of slice sets before they were
+#: splined, kept for these sections sampled from the design (Profile.splined is for point
+#: data; the 0.05 mm grid of splined sets would hold 46 MB and 3 s more for ref's 1338).
+DESIGN_SLICE_DY_MM = 0.25
 
 
 @dataclass(frozen=True)
@@ -191,7 +195,9 @@ def measured_crossing(design, dev: Deviation | None, name: str, dx_mm: float = 2
         if interp is not None:
             z += interp(np.column_stack([np.full(len(s), x), s[:, 0]]))
         slices.append(Profile(f"x{x:+.0f}", s[:, 0].copy(), z, "rail", name))
-    return SlicedCrossing(SliceSet(name, xs, slices, source_path=name))
+    # the design's own sections (sampled from its formulas, as its passages use them) plus a
+    # smooth deviation: no spline, on the 0.25 mm grid its parametric heights are read at
+    return SlicedCrossing(SliceSet(name, xs, slices, source_path=name), dy=DESIGN_SLICE_DY_MM, spline=False)
 
 
 _SECTIONS: dict = {}
