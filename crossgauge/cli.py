@@ -218,13 +218,15 @@ def contact_cmd(
     y: float = typer.Option(0.0, "--y", help="Lateral wheelset displacement (mm, + towards the field side)."),
     load: float = typer.Option(89000.0, "--load", help="Vertical wheel load (N)."),
     normal: str = typer.Option("strip", "--normal",
-                               help="Normal contact: strip (from the actual gap, as simulate) or hertz."),
+                               help="Normal contact: strip (from the actual gap, as simulate), hertz, or bem "
+                                    "(boundary elements over the same gap: the accurate reference, seconds)."),
     as_json: bool = typer.Option(False, "--json", help="Print the full report as JSON."),
 ):
     """Quasi-static contact of one wheel on a rail profile or crossing.
 
     Every patch with its contact point on rail and wheel, contact angle, normal force,
-    a, b and p0 (the strip method's, or Hertz's with --normal hertz).
+    a, b and p0 (the strip method's; Hertz's with --normal hertz; with --normal bem the
+    boundary-element maximum pressure, a and b not given).
 
     Example: crossgauge contact --rail optimisation/ref.json --wheel S1002 --x 400 --y 0 --load 89000
     """
@@ -235,8 +237,8 @@ def contact_cmd(
     # beyond ±50 mm the wheel (tread 135 mm) has left the 70 mm rail head
     _number(y, "--y", "mm (lateral wheelset displacement)", lo=-50.0, hi=50.0)
     _number(load, "--load", "N", lo=0.0, lo_open=True)
-    if normal not in ("strip", "hertz"):
-        raise CrossgaugeError(f"--normal {normal!r}: use strip or hertz")
+    if normal not in ("strip", "hertz", "bem"):
+        raise CrossgaugeError(f"--normal {normal!r}: use strip, hertz or bem")
     rail_arg = rail
     if Path(rail).suffix.lower() in (".json", ".slcs") or Path(rail).exists():
         path = _input(Path(rail), "--rail")

@@ -177,3 +177,16 @@ def test_bad_load_and_wheel_are_user_errors():
         contact_report("54E1", "S1002", 0.0, 0.0, -5.0)
     with pytest.raises(CrossgaugeError):
         contact_report("54E1", "NOWHEEL", 0.0, 0.0, 89000.0)
+
+
+@pytest.mark.parametrize("method,tol", [("hertz", 5e-3), ("strip", 5e-3), ("bem", 2e-2)])
+def test_every_normal_method_gives_the_hertz_worked_case(method, tol):
+    # the cylinder on the R300 crown is a Hertz contact (A = 1/920, B = 1/600 per mm): at
+    # 89 kN p0 = 1190 MPa and the approach 0.0963 mm (REFERENCE section 3). The strip
+    # method is exact in this limit; boundary elements on BEM_CELLS x BEM_CELLS give the
+    # centre element's mean pressure (a 30 x 30 grid is within 2 %, test_normal_contact)
+    q = quasistatic_contact(_crown_rail(), _wheel("cyl", 0 * S), 0.0, 0.0, 89000.0, normal=method)
+    k = int(np.argmax(q.normal_force))
+    assert q.normal_force[k] == pytest.approx(89000.0, rel=1e-3)
+    assert q.p0[k] == pytest.approx(1190.0, rel=tol)
+    assert q.approach[k] == pytest.approx(0.0963, rel=tol)

@@ -63,7 +63,13 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["LEVELS_MM", "strip_normal", "bem_normal"]
+__all__ = ["LEVELS_MM", "strip_normal", "bem_normal", "bem_patch", "BEM_CELLS"]
+
+#: boundary-element cells across a patch's length and across its width (`bem_patch`):
+#: 40 x 40 over the interpenetration's bounding box, about 1250 of them inside an
+#: ellipse; the maximum pressure of a Hertz patch on a 30 x 30 grid is within 2 %
+#: (tests/test_normal_contact.py), and the dense influence matrix stays ~12 MB.
+BEM_CELLS = 40
 
 #: mm, normal approaches at which a contact table holds the strip method's results: 7
 #: levels, ratio 2, 0.005-0.32 mm (89 kN on a Hertz patch of a 460 mm wheel on a 300 mm
@@ -195,3 +201,55 @@ def bem_normal(gap, dx, dy, delta, e_star, max_iter: int = 200):
         act = (act & ~neg) | pen
     p = np.maximum(p, 0.0)
     return p.reshape(nx, ny), float(p.sum() * dx * dy)
+
+
+def bem_patch(f, A, dy, delta, e_star, cells: int = BEM_CELLS):
+    """Boundary-element solution of one patch's normal problem, from the gap the strip
+    method uses: h(x, y_j) = f_j + A_j x² (f, A per lateral column y_j = (j − jc) dy, mm
+    and 1/mm, f = inf off the patch), at approach `delta` (mm).
+
+    The grid covers the rigid interpenetration h < δ (the contact area lies inside it:
+    the half-space displacements are compressive, so gap − δ + u = 0 needs gap ≤ δ) with
+    `cells` elements along x and laterally (f and A interpolated linearly between columns
+    where that is coarser than the columns), and only the cells with h < δ take part.
+    Returns (N (N), maximum element pressure (MPa), contact area (mm²))."""
+    f = np.asarray(f, dtype=float)
+    A = np.asarray(A, dtype=float)
+    j = np.flatnonzero(np.isfinite(f) & (f < delta))
+    if len(j) == 0 or not delta > 0:
+        return 0.0, 0.0, 0.0
+    y = j * float(dy)
+    # laterally: the columns with f < δ (and one either side), resampled to `cells` if finer
+    y0, y1 = y[0] - dy, y[-1] + dy
+    ny = max(int(np.ceil((y1 - y0) / dy)), 1)
+    hy = (y1 - y0) / min(ny, cells) if ny > cells else float(dy)
+    yc = np.arange(y0 + 0.5 * hy, y1, hy)
+    fin = np.isfinite(f)
+    ya = np.flatnonzero(fin) * float(dy)
+    fy = np.interp(yc, ya, f[fin], left=np.inf, right=np.inf)
+    Ay = np.interp(yc, ya, A[fin])
+    ok = fy < delta
+    half_len = float(np.max(np.sqrt((delta - fy[ok]) / np.maximum(Ay[ok], 1e-12))))
+    hx = 2.0 * half_len / cells
+    xc = (np.arange(cells) - (cells - 1) / 2.0) * hx
+    gap = fy[None, :] + Ay[None, :] * xc[:, None] ** 2
+    inside = np.flatnonzero((gap < delta).ravel())
+    X, Y = np.meshgrid(xc, yc, indexing="ij")
+    xs, ys = X.ravel()[inside], Y.ravel()[inside]
+    C = _rect_influence(xs[:, None] - xs[None, :], ys[:, None] - ys[None, :], 0.5 * hx, 0.5 * hy) / (np.pi * e_star)
+    h = gap.ravel()[inside] - delta
+    act = np.ones(len(h), dtype=bool)
+    p = np.zeros(len(h))
+    for _ in range(200):  # active set (Kalker's NORM), from the whole interpenetration
+        p[:] = 0.0
+        idx = np.flatnonzero(act)
+        if len(idx) == 0:
+            break
+        p[idx] = np.linalg.solve(C[np.ix_(idx, idx)], -h[idx])
+        neg = act & (p < 0)
+        pen = ~act & (h + C @ p < -1e-12)
+        if not neg.any() and not pen.any():
+            break
+        act = (act & ~neg) | pen
+    p = np.maximum(p, 0.0)
+    return float(p.sum() * hx * hy), float(p.max()), float(np.count_nonzero(p) * hx * hy)

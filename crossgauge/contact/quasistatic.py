@@ -8,7 +8,10 @@ until the vertical components of its normal forces carry the wheel load:
 with N_p(δ) by the strip method over the patch's actual gap (`normal="strip"`, default, as
 `simulate`: crossgauge.contact.normal, through a one-cell contact table, so one patch per
 rail part as in a passage, power laws between its approach levels) or by Hertz from the
-first-touch curvatures (`normal="hertz"`: N_p = c_h,p δ_p^1.5, every potential patch).
+first-touch curvatures (`normal="hertz"`: N_p = c_h,p δ_p^1.5, every potential patch), or
+by boundary elements over the strip method's gap (`normal="bem"`, the accurate reference:
+normal.bem_patch, the classical method of CONTACT; seconds per case): the equilibrium
+of the strip method is refined by Newton steps on the wheel height with BEM forces.
 
 z the wheel height (axle height − r0, mm), z_touch,p the height at which patch p first
 touches (crossgauge.contact.search), γ_p its contact angle. Approximation (documented):
@@ -49,6 +52,10 @@ __all__ = ["quasistatic_contact", "contact_report", "format_report", "QuasiStati
 #: simulate grid's, for speed): a nose gauge-corner patch is ~1 mm wide, and the strip
 #: method needs a few strips across it; CONTACT's test-bank cases use 0.05-0.2 mm.
 QUASISTATIC_DS_MM = 0.05
+#: normal-contact methods of one quasi-static contact (module docstring)
+METHODS = ("strip", "hertz", "bem")
+#: relative vertical-force residual at which the "bem" equilibrium stops
+BEM_FORCE_TOL = 1e-4
 
 CONVENTIONS = {
     "frame": "x along the main line from the nose tip TP (mm, + in the facing direction), "
@@ -149,14 +156,12 @@ def quasistatic_contact(rail, wheel, x_mm, y_mm, load_n, r0=460.0, e_modulus=210
         displacement y_w (mm, + towards the field side).
     load_n : vertical wheel load (N, > 0).  r0 : mm.  e_modulus : MPa.  poisson : –.
     inclination : plain-rail cant (e.g. 1/40), ignored for crossings.
-    normal : "strip" (default) or "hertz" (module docstring).
+    normal : "strip" (default), "hertz" or "bem" (module docstring).
     search_kw : passed to the search (ds defaults to QUASISTATIC_DS_MM).
     Raises ContactSearchError (a CrossgaugeError) for a non-positive load or no contact.
     """
-    from .tables import NORMAL_METHODS
-
-    if normal not in NORMAL_METHODS:
-        raise ContactSearchError(f"normal method {normal!r}: use one of {', '.join(NORMAL_METHODS)}")
+    if normal not in METHODS:
+        raise ContactSearchError(f"normal method {normal!r}: use one of {', '.join(METHODS)}")
     search_kw.setdefault("ds", QUASISTATIC_DS_MM)
     load = float(load_n)
     if not (load > 0 and math.isfinite(load)):
@@ -194,6 +199,10 @@ def quasistatic_contact(rail, wheel, x_mm, y_mm, load_n, r0=460.0, e_modulus=210
     a = np.zeros(len(pts))
     b = np.zeros(len(pts))
     p0 = np.zeros(len(pts))
+    if normal == "bem":
+        z, d, n, p0 = _bem_equilibrium(surf, wheel, float(x_mm), float(y_mm), pts, laws, z, zt, cg, load,
+                                       r0, e_modulus / (2.0 * (1.0 - poisson**2)), search_kw)
+        laws = []
     for k, law in enumerate(laws):
         if law is not None and d[k] > 0:
             n[k], a[k], b[k] = law(d[k])
@@ -239,6 +248,35 @@ def _strip_laws(surf, wheel, x, y, pts, r0, e_modulus, poisson, search_kw):
         curves = [np.log(np.maximum(getattr(t, f)[0, 0, k], 1e-300)) for f in ("level_n", "level_a", "level_b")]
         laws[i] = _power_law(lg, curves)
     return laws
+
+
+def _bem_equilibrium(surf, wheel, x, y, pts, strip_laws, z, zt, cg, load, r0, e_star, search_kw):
+    """(wheel height, approaches, normal forces, maximum pressures) of the boundary-element
+    solution of every strip patch, from the strip method's equilibrium z: Newton steps on
+    z with the local stiffness of N ~ δ^1.5 until the vertical forces carry `load` to
+    BEM_FORCE_TOL."""
+    from .normal import bem_patch
+    from .tables import patch_gaps
+
+    gaps = patch_gaps(surf, wheel, x, y, r0=r0, max_patches=2, **search_kw)
+    owner = {}
+    for g in gaps:  # the search point of each slot, as _strip_laws matches them
+        same = [i for i, p in enumerate(pts) if p.part == g["name"] and strip_laws[i] is not None]
+        if same:
+            owner[min(same, key=lambda i: abs(pts[i].y_rail - g["y_rail"]))] = g
+    n, pmax = np.zeros(len(pts)), np.zeros(len(pts))
+    for _ in range(12):
+        d = np.where([i in owner for i in range(len(pts))], np.maximum(zt - z, 0.0) * cg, 0.0)
+        for i, g in owner.items():
+            n[i], pmax[i], _ = bem_patch(g["f"], g["A"], g["dy"], d[i], e_star) if d[i] > 0 else (0.0, 0.0, 0.0)
+        v = float(np.sum(n * cg))
+        if abs(v - load) <= BEM_FORCE_TOL * load:
+            break
+        dv = float(np.sum(np.where(d > 0, 1.5 * n / np.maximum(d, 1e-12), 0.0) * cg * cg))  # -dV/dz
+        if dv <= 0:
+            raise ContactSearchError("no boundary-element equilibrium: no patch in contact; check the profiles")
+        z += (v - load) / dv
+    return z, d, n, pmax
 
 
 def _power_law(lg, curves):

@@ -473,7 +473,23 @@ def _wheel_columns(cs, y_ws):
 
 def _strip_levels(cs, pts, U, on, y_ws, e_star) -> dict:
     """LEVEL_FIELDS (n, L) of patches `pts` (flat arrays of search_cells, one row per
-    kept patch) by the strip method over the touch heights U of their cells.
+    kept patch) by the strip method over the touch heights U of their cells (the gaps of
+    `_patch_gaps`)."""
+    from .normal import LEVELS_MM, strip_normal
+
+    if len(pts["j"]) == 0:
+        return {k: np.zeros((0, len(LEVELS_MM))) for k in LEVEL_FIELDS}
+    f, Aj, dy, jc = _patch_gaps(cs, pts, U, on, y_ws)
+    res = strip_normal(f, Aj, dy, jc, pts["curv_A"], pts["curv_B"], LEVELS_MM, e_star)
+    return {"level_n": res["N"], "level_a": res["a"], "level_b": res["b"],
+            "level_k2": res["k2"], "level_k3": res["k3"]}
+
+
+def _patch_gaps(cs, pts, U, on, y_ws):
+    """The normal problem's input of patches `pts` (n >= 1): the lateral gap f (n, m)
+    normal to each patch's contact plane (mm, 0 at its first-touch column, +inf off the
+    patch), the rolling-direction gap coefficient A (n, m) per column (1/mm), the column
+    width dy (n,) in the contact plane (mm) and the first-touch column jc (n,).
 
     The lateral columns of a patch: within ±PATCH_HALF_WINDOW_MM of its first-touch column,
     on the wheel, connected to it without a drop of more than BODY_DROP_MM (same rail
@@ -481,12 +497,8 @@ def _strip_levels(cs, pts, U, on, y_ws, e_star) -> dict:
     same cell (two slots never share a column). Gaps and widths are taken normal to and in
     the plane of the patch's contact angle γ; the rolling-direction coefficient per column
     A_j = ½(cos γ_j / R_j + κ_rx) with the wheel's own slope γ_j and radius R_j there."""
-    from .normal import LEVELS_MM, strip_normal
-
     m = len(y_ws)
     n = len(pts["j"])
-    if n == 0:
-        return {k: np.zeros((0, len(LEVELS_MM))) for k in LEVEL_FIELDS}
     ds = cs.ds
     W = int(round(PATCH_HALF_WINDOW_MM / ds))
     off = np.arange(-W, W + 1)
@@ -526,9 +538,30 @@ def _strip_levels(cs, pts, U, on, y_ws, e_star) -> dict:
     cgj = cgcol[pts["iy"][:, None], colc]
     Aj = 0.5 * (cgj / Rj + pts["k_rail_x"][:, None])
     Aj = np.maximum(Aj, 0.1 * np.maximum(pts["curv_A"], 1e-7)[:, None])
-    res = strip_normal(f, Aj, ds / cg, jc, pts["curv_A"], pts["curv_B"], LEVELS_MM, e_star)
-    return {"level_n": res["N"], "level_a": res["a"], "level_b": res["b"],
-            "level_k2": res["k2"], "level_k3": res["k3"]}
+    return f, Aj, ds / cg, jc
+
+
+def patch_gaps(crossing, wheel, x_mm: float, y_mm: float, r0=460.0, max_patches=2, **search_kw) -> list[dict]:
+    """The gap of every patch slot of one cell (axle x, wheelset y_w, mm), as a contact
+    table's strip method sees it: per slot a dict with "name", "z_touch" (mm), "gamma"
+    (rad), "y_rail" (mm) and "f", "A", "dy", "jc" (`_patch_gaps`). For a boundary-element
+    solution of the same normal problem (normal.bem_patch, quasistatic's "bem")."""
+    from .search import ContactSearch, rail_surface
+
+    surf = rail_surface(crossing)
+    x, y = float(x_mm), float(y_mm)
+    cs = ContactSearch(surf, wheel, r0=r0, y_w_range=(y, y), x_range=(x, x), **search_kw)
+    pts, U, on = cs.search_cells(np.array([x]), np.array([y]), profiles=True)
+    slot, _ = surf.assign_slots_arrays(pts, max_patches)
+    sel = np.flatnonzero(slot >= 0)
+    if len(sel) == 0:
+        return []
+    sub = {k: v[sel] for k, v in pts.items()}
+    f, A, dy, jc = _patch_gaps(cs, sub, U, on, np.array([y]))
+    names = surf.patch_names(max_patches)
+    return [{"name": names[int(slot[i])], "z_touch": float(sub["z_touch"][k]), "gamma": float(sub["gamma"][k]),
+             "y_rail": float(sub["y_rail"][k]), "f": f[k], "A": A[k], "dy": float(dy[k]), "jc": int(jc[k])}
+            for k, i in enumerate(sel)]
 
 
 def plain_rail_key(rail_name="54E1", inclination=1 / 40) -> str:
