@@ -339,35 +339,10 @@ def test_two_patches_share_the_load(cases):
         assert _rel(shared[1][1], nose["ref_pmax"]) < 0.5 * OFFSET_MM / nose["ref_approach"], method
 
 
-def test_contact_command_shares_the_two_patch_load_as_contact(cases, testbank):
-    # `crossgauge contact` (quasistatic_contact, strip method by default) on two_patches,
-    # loaded with the vertical sum of CONTACT's normal forces (FN cos delta): each patch's
-    # normal force within what the first-touch offset allows (as above), the nose's
-    # maximum pressure within a third of it
-    from crossgauge.contact.quasistatic import contact_report
-
-    fname, s_ws, y_ws, *_ = CASES["two_patches"]
-    c = cases["two_patches"]
-    y_w = y_ws - c["surf"].y_offset - Y_TAPING_CENTRED
-    wheel = read_profile(testbank / "profiles" / "MBench_S1002_v3.prw")
-    refs = [r for r in REF if r[0] == "two_patches"]
-    load = sum(r[7] * math.cos(r[4]) for r in refs)
-    rep = contact_report(c["surf"], wheel, s_ws, y_w, load, r0=R0, e_modulus=E_MODULUS, poisson=POISSON, ds=DS)
-    assert rep["normal_method"] == "strip"
-    loaded = [q for q in rep["patches"] if q["in_contact"]]
-    assert len(loaded) == 2
-    for r in refs:
-        q = min(loaded, key=lambda q: abs(q["rail_contact_mm"]["y"] + c["surf"].y_offset - r[2]))
-        assert _rel(q["normal_force_n"], r[7]) < 1.5 * OFFSET_MM / r[8], q["part"]
-        if q["part"] == "nose":
-            assert _rel(q["p0_mpa"], r[9]) < 0.5 * OFFSET_MM / r[8]
-
-
-def test_boundary_elements_of_the_contact_command_meet_contact_on_two_patches(cases, testbank):
-    # `crossgauge contact --normal bem`: CONTACT's method (boundary elements) over
-    # crossgauge's own gap. Both patches' normal forces within the first-touch offset's
-    # bar, both maximum pressures within a third of it (measured: 6352/4604 N against
-    # 6171/4791, 622/1595 against 634.5/1584 MPa)
+def _two_patch_command(cases, testbank, normal):
+    """`crossgauge contact` (contact_report) on two_patches loaded with the vertical sum
+    of CONTACT's normal forces (FN cos delta): CONTACT's rows and the loaded patches
+    nearest to each of them."""
     from crossgauge.contact.quasistatic import contact_report
 
     fname, s_ws, y_ws, *_ = CASES["two_patches"]
@@ -377,11 +352,28 @@ def test_boundary_elements_of_the_contact_command_meet_contact_on_two_patches(ca
     refs = [r for r in REF if r[0] == "two_patches"]
     load = sum(r[7] * math.cos(r[4]) for r in refs)
     rep = contact_report(c["surf"], wheel, s_ws, y_w, load, r0=R0, e_modulus=E_MODULUS, poisson=POISSON,
-                         ds=DS, normal="bem")
+                         ds=DS, **({"normal": normal} if normal else {}))
     loaded = [q for q in rep["patches"] if q["in_contact"]]
-    assert len(loaded) == 2 and rep["normal_method"] == "bem"
+    assert len(loaded) == 2 and rep["normal_method"] == (normal or "strip")
     assert sum(q["vertical_force_n"] for q in loaded) == pytest.approx(load, rel=1e-3)
-    for r in refs:
-        q = min(loaded, key=lambda q: abs(q["rail_contact_mm"]["y"] + c["surf"].y_offset - r[2]))
+    near = [min(loaded, key=lambda q: abs(q["rail_contact_mm"]["y"] + c["surf"].y_offset - r[2])) for r in refs]
+    return refs, near
+
+
+def test_contact_command_shares_the_two_patch_load_as_contact(cases, testbank):
+    # the strip method (the command's default): each patch's normal force within what the
+    # first-touch offset allows (as above), the nose's maximum pressure within a third of it
+    for r, q in zip(*_two_patch_command(cases, testbank, None)):
+        assert _rel(q["normal_force_n"], r[7]) < 1.5 * OFFSET_MM / r[8], q["part"]
+        if q["part"] == "nose":
+            assert _rel(q["p0_mpa"], r[9]) < 0.5 * OFFSET_MM / r[8]
+
+
+def test_boundary_elements_of_the_contact_command_meet_contact_on_two_patches(cases, testbank):
+    # `--normal bem`: CONTACT's method (boundary elements) over crossgauge's own gap. Both
+    # patches' normal forces within the first-touch offset's bar, both maximum pressures
+    # within a third of it (measured: 6352/4604 N against 6171/4791, 622/1595 against
+    # 634.5/1584 MPa)
+    for r, q in zip(*_two_patch_command(cases, testbank, "bem")):
         assert _rel(q["normal_force_n"], r[7]) < 1.5 * OFFSET_MM / r[8], q["part"]
         assert _rel(q["p0_mpa"], r[9]) < 0.5 * OFFSET_MM / r[8], q["part"]
