@@ -3,6 +3,10 @@ reference 1:15 crossing at 140 km/h: table build time per wheel at the default s
 grid, passage time, and what each method gives (nose maximum and its place, the wing-rail
 force peak near the end of the raise, the wing-rail maximum pressure).
 
+Then one quasi-static contact (`crossgauge contact`) per method, strip, hertz and bem (boundary
+elements), on ref at x = 400 mm and on CONTACT's two-patch case when its test bank is there:
+time per contact and what each gives.
+
 Run: python bench/bench_normal_contact.py   (tables are built fresh, not from the cache)
 """
 
@@ -70,5 +74,39 @@ def _kinks(table, wheel):
               f"(a kink of {abs(after - before) * 1e3:.1f} mrad)")
 
 
+def one_contacts():
+    """Time and result of one quasi-static contact per normal method (median of 3 runs)."""
+    import math
+    import os
+
+    from crossgauge.contact.quasistatic import METHODS, quasistatic_contact
+
+    cases = [("ref x 400, S1002, 89 kN", dict(rail=str(REPO / "optimisation" / "ref.json"), wheel="S1002",
+                                             x_mm=400.0, y_mm=0.0, load_n=89000.0))]
+    tb = Path(os.environ.get("CROSSGAUGE_TESTBANK", REPO.parent / "shared" / "data" / "contact-testbank"))
+    if (tb / "profiles" / "uk_interrupt_v2.slcs").is_file():
+        from crossgauge.contact.search import Y_TAPING_CENTRED, rail_surface
+        from crossgauge.geometry import load_crossing
+        from crossgauge.profiles import read_profile
+
+        surf = rail_surface(load_crossing(tb / "profiles" / "uk_interrupt_v2.slcs"))
+        # CONTACT's two_patches: s = 160 mm, Y_WS = 3.52 mm, its normal forces' vertical sum
+        cases.append(("CONTACT two_patches, 10.4 kN", dict(
+            rail=surf, wheel=read_profile(tb / "profiles" / "MBench_S1002_v3.prw"), x_mm=160.0,
+            y_mm=3.52 - surf.y_offset - Y_TAPING_CENTRED, e_modulus=2 * 82000.0 * 1.28, poisson=0.28,
+            load_n=6171 * math.cos(0.05) + 4791 * math.cos(0.7644))))
+    print("one contact   method  s/contact  patches in contact: N (N) and maximum pressure (MPa)")
+    for name, kw in cases:
+        for m in METHODS:
+            ts = []
+            for _ in range(3):
+                t0 = time.perf_counter()
+                q = quasistatic_contact(normal=m, **kw)
+                ts.append(time.perf_counter() - t0)
+            loaded = [f"{p.part} {n:.0f} N {p0:.0f} MPa" for p, n, p0 in zip(q.points, q.normal_force, q.p0) if n > 0]
+            print(f"{name:30s} {m:6s} {sorted(ts)[1]:6.2f}  {'; '.join(loaded)}")
+
+
 if __name__ == "__main__":
     main()
+    one_contacts()
