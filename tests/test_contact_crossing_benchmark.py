@@ -50,7 +50,7 @@ from crossgauge.contact.tables import build_contact_table
 from crossgauge.geometry import load_crossing
 from crossgauge.profiles import read_profile
 from crossgauge.profiles.slices import read_slice_set
-from test_manchester_benchmark import E_MODULUS, NORMAL_TOL, POISSON, R0, _rel, _shared_load
+from test_manchester_benchmark import E_MODULUS, NORMAL_TOL, POISSON, R0, STRIP_PMAX_TOL, _rel, _shared_load
 
 #: mm, lateral grid of the search: CONTACT's DS of cases 1-3 (0.05 mm)
 DS = 0.05
@@ -286,10 +286,6 @@ def test_strip_approach_on_the_tread_patches(cases):
     assert _rel(r["hertz"]["approach"], r["ref_approach"]) > 2 * NORMAL_TOL
 
 
-#: the strip method's maximum pressure on crossing patches, elliptic or not, against
-#: CONTACT's boundary elements: the accuracy crossgauge states for it (README, contact
-#: model). Measured on these cases: -11 ... +9 %.
-STRIP_PMAX_TOL = 0.12
 
 
 def test_strip_maximum_pressure_on_every_crossing_patch(cases):

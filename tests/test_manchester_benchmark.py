@@ -132,6 +132,11 @@ def _radius_tol(y, gamma):
 #: CONTACT's boundary elements of 0.2 mm resolve the maximum pressure of patches 9-16 mm
 #: long to about 1 %: bar 3 %.
 NORMAL_TOL = 0.03
+#: the strip method's maximum pressure on patches off the tread (flank, crossing noses and
+#: wing rails), elliptic or not, against CONTACT's boundary elements: the accuracy
+#: crossgauge states for it (README, normal contact). Measured: flank -2.5 ... -3.4 %,
+#: CONTACT's crossing cases -11 ... +9 % (test_contact_crossing_benchmark).
+STRIP_PMAX_TOL = 0.12
 #: relative, contact area: CONTACT counts whole 0.2 mm cells of the loaded area (its
 #: outline is ragged by up to one cell: 2-3 % of these areas); crossgauge's is the
 #: equivalent ellipse pi a b = 3 N / (2 p0): bar 6 % on the tread.
@@ -294,6 +299,8 @@ def test_a22_hertz_on_the_flange_flank(a22):
         h = r["hertz"]
         assert _rel(h["approach"], r["ref_approach"]) < NORMAL_TOL, r["y"]
         assert _rel(h["pmax"], r["ref_pmax"]) < NORMAL_TOL, r["y"]
+        # the strip method, on the splined profiles (before: -11 ... +16 % on their polylines)
+        assert _rel(r["strip"]["pmax"], r["ref_pmax"]) < STRIP_PMAX_TOL, r["y"]
 
 
 def _shared_load(table, force):
