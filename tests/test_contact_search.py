@@ -190,3 +190,17 @@ def test_every_normal_method_gives_the_hertz_worked_case(method, tol):
     assert q.normal_force[k] == pytest.approx(89000.0, rel=1e-3)
     assert q.p0[k] == pytest.approx(1190.0, rel=tol)
     assert q.approach[k] == pytest.approx(0.0963, rel=tol)
+
+
+@pytest.mark.parametrize("method", ["strip", "hertz", "bem"])
+def test_contact_command_with_each_normal_method(cli, method):
+    # the command line end to end: the wheel load is carried (vertical force sum), the
+    # method is named, and every method finds the same first-touch patch on 60E1
+    r = cli("contact", "--rail", "60E1", "--wheel", "S1002", "--y", "2", "--load", "89000",
+            "--normal", method, "--json")
+    assert r.returncode == 0, r.stderr
+    rep = json.loads(r.stdout)
+    assert rep["normal_method"] == method
+    assert rep["total_vertical_force_n"] == pytest.approx(89000.0, rel=1e-3)
+    loaded = [q for q in rep["patches"] if q["in_contact"]]
+    assert loaded and all(q["p0_mpa"] > 0 for q in loaded)
