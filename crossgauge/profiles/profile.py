@@ -126,6 +126,8 @@ class Profile:
         seg = np.diff(pts, axis=0)
         keep = np.concatenate(([True], np.hypot(seg[:, 0], seg[:, 1]) > 1e-9))
         pts = pts[keep]
+        if len(pts) < 3:  # one segment (or a single repeated point): nothing to spline
+            return self
         seg = np.diff(pts, axis=0)
         s = np.concatenate(([0.0], np.cumsum(np.hypot(seg[:, 0], seg[:, 1]))))
         ang = np.arctan2(seg[:, 1], seg[:, 0])
