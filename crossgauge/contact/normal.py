@@ -184,23 +184,27 @@ def bem_normal(gap, dx, dy, delta, e_star, max_iter: int = 200):
     X, Y = np.meshgrid(np.arange(nx) * dx, np.arange(ny) * dy, indexing="ij")
     xs, ys = X.ravel(), Y.ravel()
     C = _rect_influence(xs[:, None] - xs[None, :], ys[:, None] - ys[None, :], 0.5 * dx, 0.5 * dy)
-    C = C / (np.pi * e_star)
-    h = gap.ravel() - delta
+    p = _active_set(C / (np.pi * e_star), gap.ravel() - delta, max_iter)
+    return p.reshape(nx, ny), float(p.sum() * dx * dy)
+
+
+def _active_set(C, h, max_iter: int = 200):
+    """Pressures p >= 0 (MPa) with h + C p = 0 where p > 0 and h + C p >= 0 elsewhere
+    (C: displacement per pressure, mm/MPa; h: rigid gap minus approach, mm): Kalker's
+    NORM active-set iteration, from the cells where the bodies interpenetrate."""
     act = h < 0
-    p = np.zeros(nx * ny)
+    p = np.zeros(len(h))
     for _ in range(max_iter):
         p[:] = 0.0
         if act.any():
             idx = np.nonzero(act)[0]
             p[idx] = np.linalg.solve(C[np.ix_(idx, idx)], -h[idx])
         neg = act & (p < 0)
-        defo = h + C @ p
-        pen = ~act & (defo < -1e-12)
+        pen = ~act & (h + C @ p < -1e-12)
         if not neg.any() and not pen.any():
             break
         act = (act & ~neg) | pen
-    p = np.maximum(p, 0.0)
-    return p.reshape(nx, ny), float(p.sum() * dx * dy)
+    return np.maximum(p, 0.0)
 
 
 def bem_patch(f, A, dy, delta, e_star, cells: int = BEM_CELLS):
@@ -219,10 +223,9 @@ def bem_patch(f, A, dy, delta, e_star, cells: int = BEM_CELLS):
     if len(j) == 0 or not delta > 0:
         return 0.0, 0.0, 0.0
     y = j * float(dy)
-    # laterally: the columns with f < δ (and one either side), resampled to `cells` if finer
+    # laterally: the columns with f < δ and one either side, in `cells` cells if finer
     y0, y1 = y[0] - dy, y[-1] + dy
-    ny = max(int(np.ceil((y1 - y0) / dy)), 1)
-    hy = (y1 - y0) / min(ny, cells) if ny > cells else float(dy)
+    hy = max(float(dy), (y1 - y0) / cells)
     yc = np.arange(y0 + 0.5 * hy, y1, hy)
     fin = np.isfinite(f)
     ya = np.flatnonzero(fin) * float(dy)
@@ -237,19 +240,5 @@ def bem_patch(f, A, dy, delta, e_star, cells: int = BEM_CELLS):
     X, Y = np.meshgrid(xc, yc, indexing="ij")
     xs, ys = X.ravel()[inside], Y.ravel()[inside]
     C = _rect_influence(xs[:, None] - xs[None, :], ys[:, None] - ys[None, :], 0.5 * hx, 0.5 * hy) / (np.pi * e_star)
-    h = gap.ravel()[inside] - delta
-    act = np.ones(len(h), dtype=bool)
-    p = np.zeros(len(h))
-    for _ in range(200):  # active set (Kalker's NORM), from the whole interpenetration
-        p[:] = 0.0
-        idx = np.flatnonzero(act)
-        if len(idx) == 0:
-            break
-        p[idx] = np.linalg.solve(C[np.ix_(idx, idx)], -h[idx])
-        neg = act & (p < 0)
-        pen = ~act & (h + C @ p < -1e-12)
-        if not neg.any() and not pen.any():
-            break
-        act = (act & ~neg) | pen
-    p = np.maximum(p, 0.0)
+    p = _active_set(C, gap.ravel()[inside] - delta)
     return float(p.sum() * hx * hy), float(p.max()), float(np.count_nonzero(p) * hx * hy)

@@ -7,7 +7,8 @@ until the vertical components of its normal forces carry the wheel load:
 
 with N_p(δ) by the strip method over the patch's actual gap (`normal="strip"`, default, as
 `simulate`: crossgauge.contact.normal, through a one-cell contact table, so one patch per
-rail part as in a passage, power laws between its approach levels) or by Hertz from the
+rail part as in a passage, power laws between its approach levels, from the gaps of
+`tables.patch_gaps`) or by Hertz from the
 first-touch curvatures (`normal="hertz"`: N_p = c_h,p δ_p^1.5, every potential patch), or
 by boundary elements over the strip method's gap (`normal="bem"`, the accurate reference:
 normal.bem_patch, the classical method of CONTACT; seconds per case): the equilibrium
@@ -35,6 +36,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from .hertz import hertz
+from .tables import patch_gaps
 from .search import (
     CONFORMAL,
     EDGE,
@@ -176,13 +178,15 @@ def quasistatic_contact(rail, wheel, x_mm, y_mm, load_n, r0=460.0, e_modulus=210
     zt = np.array([p.z_touch for p in pts])
     # c_h does not depend on the load: evaluate Hertz once at a unit force
     c_h = np.array([hertz(p.curv_A, p.curv_B, 1.0, e_modulus, poisson).c_h for p in pts])
+    e_star = e_modulus / (2.0 * (1.0 - poisson**2))
     if normal == "hertz":
-        laws = [_hertz_law(c) for c in c_h]
+        laws, owners = [_hertz_law(c) for c in c_h], {}
     else:
-        laws = _strip_laws(surf, wheel, float(x_mm), float(y_mm), pts, r0, e_modulus, poisson, search_kw)
+        owners = _slot_owners(pts, patch_gaps(surf, wheel, float(x_mm), float(y_mm), r0=r0, **search_kw))
+        laws = [_strip_law(owners[i], e_star) if i in owners else None for i in range(len(pts))]
 
     def approaches(z):
-        return np.maximum(zt - z, 0.0) * cg
+        return np.where([law is not None for law in laws], np.maximum(zt - z, 0.0) * cg, 0.0)
 
     def vertical(z):
         return float(sum(law(d)[0] * c for law, d, c in zip(laws, approaches(z), cg) if law is not None))
@@ -194,25 +198,20 @@ def quasistatic_contact(rail, wheel, x_mm, y_mm, load_n, r0=460.0, e_modulus=210
         if span > 1e3:
             raise ContactSearchError("no equilibrium found: the contact stiffness is too low; check the profiles")
     z = brentq(lambda zz: vertical(zz) - load, z_hi - span, z_hi, xtol=1e-12, rtol=1e-14)
-    d = approaches(z)
-    n = np.zeros(len(pts))
-    a = np.zeros(len(pts))
-    b = np.zeros(len(pts))
-    p0 = np.zeros(len(pts))
+    n, a, b, p0 = (np.zeros(len(pts)) for _ in range(4))
     if normal == "bem":
-        z, d, n, p0 = _bem_equilibrium(surf, wheel, float(x_mm), float(y_mm), pts, laws, z, zt, cg, load,
-                                       r0, e_modulus / (2.0 * (1.0 - poisson**2)), search_kw)
-        laws = []
-    for k, law in enumerate(laws):
-        if law is not None and d[k] > 0:
-            n[k], a[k], b[k] = law(d[k])
-            if normal == "hertz":
-                h = hertz(pts[k].curv_A, pts[k].curv_B, float(n[k]), e_modulus, poisson)
-                a[k], b[k], p0[k] = h.a, h.b, h.p0
-            else:
-                p0[k] = 1.5 * n[k] / (math.pi * a[k] * b[k])
-        else:
-            d[k] = 0.0 if law is None else d[k]
+        z, n, p0 = _bem_equilibrium(owners, z, zt, cg, load, e_star)
+    else:
+        for k, law in enumerate(laws):
+            d_k = approaches(z)[k]
+            if d_k > 0:
+                n[k], a[k], b[k] = law(d_k)
+                if normal == "hertz":
+                    h = hertz(pts[k].curv_A, pts[k].curv_B, float(n[k]), e_modulus, poisson)
+                    a[k], b[k], p0[k] = h.a, h.b, h.p0
+                else:
+                    p0[k] = 1.5 * n[k] / (math.pi * a[k] * b[k])
+    d = approaches(z)
     wname = wheel if isinstance(wheel, str) else getattr(wheel, "name", str(wheel))
     inputs = {"rail": _rail_label(surf), "wheel": str(wname), "x_mm": float(x_mm), "y_mm": float(y_mm),
               "load_n": load, "r0_mm": float(r0), "e_modulus_mpa": float(e_modulus),
@@ -227,48 +226,40 @@ def _hertz_law(c_h):
     return lambda d: (float(c_h * d**1.5), 0.0, 0.0)
 
 
-def _strip_laws(surf, wheel, x, y, pts, r0, e_modulus, poisson, search_kw):
-    """Per search point: δ (mm) -> (N, a, b) by the strip method, or None for a point that
-    carries no patch (one patch per rail part, the highest, as in a passage's table):
-    power laws between the table's approach levels, the end ones extended."""
-    from .normal import LEVELS_MM
-    from .tables import build_contact_table
-
-    t = build_contact_table(surf, wheel, np.array([x]), np.array([y]), r0=r0, max_patches=2,
-                            normal="strip", e_modulus=e_modulus, poisson=poisson, **search_kw)
-    lg = np.log(LEVELS_MM)
-    laws = [None] * len(pts)
-    for k, name in enumerate(t.meta["patch_names"]):
-        if not t.present[0, 0, k]:
-            continue
-        same = [i for i, p in enumerate(pts) if p.part == name]
-        if not same:
-            continue
-        i = min(same, key=lambda i: abs(pts[i].y_rail - float(t.y_rail[0, 0, k])))
-        curves = [np.log(np.maximum(getattr(t, f)[0, 0, k], 1e-300)) for f in ("level_n", "level_a", "level_b")]
-        laws[i] = _power_law(lg, curves)
-    return laws
-
-
-def _bem_equilibrium(surf, wheel, x, y, pts, strip_laws, z, zt, cg, load, r0, e_star, search_kw):
-    """(wheel height, approaches, normal forces, maximum pressures) of the boundary-element
-    solution of every strip patch, from the strip method's equilibrium z: Newton steps on
-    z with the local stiffness of N ~ δ^1.5 until the vertical forces carry `load` to
-    BEM_FORCE_TOL."""
-    from .normal import bem_patch
-    from .tables import patch_gaps
-
-    gaps = patch_gaps(surf, wheel, x, y, r0=r0, max_patches=2, **search_kw)
-    owner = {}
-    for g in gaps:  # the search point of each slot, as _strip_laws matches them
-        same = [i for i, p in enumerate(pts) if p.part == g["name"] and strip_laws[i] is not None]
+def _slot_owners(pts, gaps) -> dict:
+    """{index of the search point: its slot's gap (tables.patch_gaps)}: per rail part the
+    slot's patch is the search point of that part nearest to it laterally; the other
+    points carry no patch (one per rail part, as in a passage's table)."""
+    owners = {}
+    for g in gaps:
+        same = [i for i, p in enumerate(pts) if p.part == g["name"]]
         if same:
-            owner[min(same, key=lambda i: abs(pts[i].y_rail - g["y_rail"]))] = g
-    n, pmax = np.zeros(len(pts)), np.zeros(len(pts))
+            owners[min(same, key=lambda i: abs(pts[i].y_rail - g["y_rail"]))] = g
+    return owners
+
+
+def _strip_law(gap, e_star):
+    """δ (mm) -> (N, a, b) of one patch by the strip method: power laws between its
+    results at the table approach levels (normal.LEVELS_MM), as a passage interpolates."""
+    from .normal import LEVELS_MM, strip_normal
+
+    res = strip_normal(gap["f"][None, :], gap["A"][None, :], np.array([gap["dy"]]), np.array([gap["jc"]]),
+                       np.array([gap["curv_A"]]), np.array([gap["curv_B"]]), LEVELS_MM, e_star)
+    return _power_law(np.log(LEVELS_MM), [np.log(np.maximum(res[k][0], 1e-300)) for k in ("N", "a", "b")])
+
+
+def _bem_equilibrium(owners, z, zt, cg, load, e_star):
+    """(wheel height, normal forces, maximum pressures) of the boundary-element solution
+    of every slot patch, from the strip method's equilibrium z: Newton steps on z with the
+    local stiffness of N ~ δ^1.5 until the vertical forces carry `load` to BEM_FORCE_TOL."""
+    from .normal import bem_patch
+
+    n, pmax = np.zeros(len(zt)), np.zeros(len(zt))
     for _ in range(12):
-        d = np.where([i in owner for i in range(len(pts))], np.maximum(zt - z, 0.0) * cg, 0.0)
-        for i, g in owner.items():
-            n[i], pmax[i], _ = bem_patch(g["f"], g["A"], g["dy"], d[i], e_star) if d[i] > 0 else (0.0, 0.0, 0.0)
+        d = np.zeros(len(zt))
+        for i, g in owners.items():
+            d[i] = max(zt[i] - z, 0.0) * cg[i]
+            n[i], pmax[i], _ = bem_patch(g["f"], g["A"], g["dy"], d[i], e_star)
         v = float(np.sum(n * cg))
         if abs(v - load) <= BEM_FORCE_TOL * load:
             break
@@ -276,7 +267,7 @@ def _bem_equilibrium(surf, wheel, x, y, pts, strip_laws, z, zt, cg, load, r0, e_
         if dv <= 0:
             raise ContactSearchError("no boundary-element equilibrium: no patch in contact; check the profiles")
         z += (v - load) / dv
-    return z, d, n, pmax
+    return z, n, pmax
 
 
 def _power_law(lg, curves):

@@ -543,9 +543,10 @@ def _patch_gaps(cs, pts, U, on, y_ws):
 
 def patch_gaps(crossing, wheel, x_mm: float, y_mm: float, r0=460.0, max_patches=2, **search_kw) -> list[dict]:
     """The gap of every patch slot of one cell (axle x, wheelset y_w, mm), as a contact
-    table's strip method sees it: per slot a dict with "name", "z_touch" (mm), "gamma"
-    (rad), "y_rail" (mm) and "f", "A", "dy", "jc" (`_patch_gaps`). For a boundary-element
-    solution of the same normal problem (normal.bem_patch, quasistatic's "bem")."""
+    table's strip method sees it: per slot a dict with "name", "y_rail" (mm), the
+    first-touch curvatures "curv_A", "curv_B" (1/mm) and "f", "A", "dy", "jc"
+    (`_patch_gaps`): the input of normal.strip_normal and normal.bem_patch for one contact
+    (quasistatic's "strip" and "bem")."""
     from .search import ContactSearch, rail_surface
 
     surf = rail_surface(crossing)
@@ -559,8 +560,8 @@ def patch_gaps(crossing, wheel, x_mm: float, y_mm: float, r0=460.0, max_patches=
     sub = {k: v[sel] for k, v in pts.items()}
     f, A, dy, jc = _patch_gaps(cs, sub, U, on, np.array([y]))
     names = surf.patch_names(max_patches)
-    return [{"name": names[int(slot[i])], "z_touch": float(sub["z_touch"][k]), "gamma": float(sub["gamma"][k]),
-             "y_rail": float(sub["y_rail"][k]), "f": f[k], "A": A[k], "dy": float(dy[k]), "jc": int(jc[k])}
+    return [{"name": names[int(slot[i])], "y_rail": float(sub["y_rail"][k]), "curv_A": float(sub["curv_A"][k]),
+             "curv_B": float(sub["curv_B"][k]), "f": f[k], "A": A[k], "dy": float(dy[k]), "jc": int(jc[k])}
             for k, i in enumerate(sel)]
 
 
