@@ -352,7 +352,7 @@ def read_photo(path, manifest: dict, camera: Camera | None = None, options: Read
     plane = np.vstack([corners[i] for i in ids])
     pix = np.vstack([found[i] for i in ids])
     cam, H, rms = fit_plane(plane, pix, camera, gray.shape)
-    package = manifest.get("package") is not None and _package_of(p, gray, H, cam, manifest)
+    unread_package = _package_of(p, gray, H, cam, manifest) if manifest.get("package") is not None else None
     tilt = tilt_deg(H)
     if tilt > opt.max_tilt_deg:
         raise PhotoError(f"{p.name}: too oblique: the plate is seen {tilt:.0f} degrees off square "
@@ -440,8 +440,8 @@ def read_photo(path, manifest: dict, camera: Camera | None = None, options: Read
     offset = float(np.median(ze - ze_design[k]))
     if abs(offset) > opt.max_edge_offset_mm:
         _wrong_plate(p, n, offset)
-    if isinstance(package, str):
-        raise PhotoError(package)
+    if unread_package:
+        raise PhotoError(unread_package)
     size_mm = float(np.mean([np.ptp(corners[i][:, 0]) for i in ids]))
     scale_rel = rms * float(np.median(mm_per_px)) / size_mm
     sd = np.sqrt(np.clip(var_gap, 0, None) + (gap * scale_rel) ** 2)
@@ -484,7 +484,7 @@ def _blur_px(y, s_px):
 
 def _package_of(p: Path, gray, H, cam, manifest: dict):
     """Refuse (PhotoError) a plate whose package markers (markers.py) code another package
-    number than the manifest's. Returns True when they code the manifest's, else the
+    number than the manifest's. Returns None when they code the manifest's, else the
     reason (str) they could not be read, which read_photo gives once the photo's other
     checks (tilt, blur) have passed: those name the likelier fault."""
     want = manifest["package"]["number"]
@@ -503,7 +503,7 @@ def _package_of(p: Path, gray, H, cam, manifest: dict):
         raise PhotoError(f"{p.name}: a plate of another package: its markers code package {got}, the "
                          f"templates given are {given}: give --templates the package the plate was made "
                          "with (its manifest.json's package number)")
-    return True
+    return None
 
 
 def _wrong_plate(p: Path, n: int, offset: float):
@@ -616,13 +616,9 @@ def _half_depth_width(y: np.ndarray, gap: np.ndarray, smooth: np.ndarray, depth:
     above = smooth > half
     if not above.any():
         return 0.0
-    edges = np.diff(above.astype(np.int8))
-    starts = list(np.nonzero(edges == 1)[0] + 1)
-    ends = list(np.nonzero(edges == -1)[0] + 1)
-    if above[0]:
-        starts.insert(0, 0)
-    if above[-1]:
-        ends.append(len(above))
+    # runs [start, end) of samples above half depth
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], above.astype(np.int8), [0]))))
+    starts, ends = edges[::2], edges[1::2]
     width = 0.0
     for i0, i1 in zip(starts, ends):
         w = max(SIDE_WINDOW[0], SIDE_WINDOW[1] * (y[i1 - 1] - y[i0]))
