@@ -197,10 +197,21 @@ class Population:
     wheel_weights: tuple | None = None
 
     def __post_init__(self):
+        if self.wheel_profiles:  # a fleet replaces the wear levels
+            object.__setattr__(self, "wheel_profiles", tuple(str(w) for w in self.wheel_profiles))
+            object.__setattr__(self, "wear_levels", ())
+            object.__setattr__(self, "wear_weights", None)
+        # the fleet's problem is reported first
         bad = self._fleet_problem() if self.wheel_profiles or self.wheel_weights is not None else None
-        if bad:  # the fleet's problem is reported first
-            pass
-        elif not (isinstance(self.n_wheels, int) and self.n_wheels >= 1):
+        bad = bad or self._spread_problem()
+        if bad:
+            raise CrossgaugeError(f"population: {bad}")
+
+    def _spread_problem(self) -> str | None:
+        """What is wrong with the counts, wear levels, speeds, spreads and track (None:
+        nothing)."""
+        bad = None
+        if not (isinstance(self.n_wheels, int) and self.n_wheels >= 1):
             bad = f"n_wheels = {self.n_wheels!r}: give a positive whole number of wheels"
         elif not self.wheel_profiles and (not self.wear_levels
                                           or not all(0.0 <= float(w) <= 1.0 for w in self.wear_levels)):
@@ -228,18 +239,14 @@ class Population:
         elif self.track != "none" and not 0.0 <= self.track_fade_mm < self.track_run_in_mm:
             bad = (f"track_run_in_mm {self.track_run_in_mm:g}, track_fade_mm {self.track_fade_mm:g}: give a "
                    "run-in longer than its fade-in")
-        if bad:
-            raise CrossgaugeError(f"population: {bad}")
+        return bad
 
     def _fleet_problem(self) -> str | None:
         """What is wrong with wheel_profiles / wheel_weights (None: nothing); reads and
         checks every profile (measured_wheel) so that a bad one is refused before any
-        passage. With profiles, wear_levels and wear_weights are set unused."""
+        passage."""
         if not self.wheel_profiles:
             return "wheel_weights without wheel_profiles: give the profiles they weigh"
-        object.__setattr__(self, "wheel_profiles", tuple(str(w) for w in self.wheel_profiles))
-        object.__setattr__(self, "wear_levels", ())
-        object.__setattr__(self, "wear_weights", None)
         for w in self.wheel_profiles:
             measured_wheel(w)
         labels = [_profile_label(w) for w in self.wheel_profiles]
