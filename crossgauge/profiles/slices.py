@@ -244,26 +244,24 @@ def read_slice_csv(path) -> SliceSet:
         lines = path.read_text(encoding="utf-8", errors="replace").splitlines()
     except OSError as exc:
         raise _fail(path, None, f"cannot read file ({exc.strerror})", "check the path") from None
-    body = [(no, s.strip()) for no, s in enumerate(lines, 1)
-            if s.strip() and not s.lstrip().startswith("#")]
+    body = [(no, t) for no, s in enumerate(lines, 1) if (t := s.strip()) and t[0] != "#"]
     if not body or re.sub(r"\s", "", body[0][1]).lower() != _CSV_HEADER:
         no = body[0][0] if body else None
         raise _fail(path, no, "missing header 'x_mm,y_mm,z_mm'",
                     "start the file with the header line x_mm,y_mm,z_mm")
-    rows, nos = [], []
-    for no, s in body[1:]:
-        tok = s.split(",")
-        if len(tok) != 3:
-            raise _fail(path, no, f"expected 3 comma-separated values, got {len(tok)}",
-                        "write 'x_mm,y_mm,z_mm' rows")
-        try:
-            rows.append([float(t) for t in tok])
-        except ValueError:
-            raise _fail(path, no, f"not a number in {s[:40]!r}", "fix the value") from None
-        nos.append(no)
+    rows = body[1:]
     if not rows:
         raise _fail(path, None, "no data rows", "add 'x_mm,y_mm,z_mm' rows")
-    a = np.asarray(rows, dtype=float)
+    nos = [no for no, _ in rows]
+    bad = next(((no, s) for no, s in rows if s.count(",") != 2), None)
+    if bad is not None:
+        raise _fail(path, bad[0], f"expected 3 comma-separated values, got {bad[1].count(',') + 1}",
+                    "write 'x_mm,y_mm,z_mm' rows")
+    try:  # one conversion of every token (Python's float syntax): a measured set has 10^6 rows
+        a = np.array(",".join(s for _, s in rows).split(","), dtype=float).reshape(-1, 3)
+    except ValueError:
+        no, s = next((no, s) for no, s in rows if not _floats(s))
+        raise _fail(path, no, f"not a number in {s[:40]!r}", "fix the value") from None
     if not np.all(np.isfinite(a)):
         raise _fail(path, None, "non-finite values", "remove nan/inf rows")
     # Group boundaries where x changes; x must only increase between groups.
@@ -283,6 +281,15 @@ def read_slice_csv(path) -> SliceSet:
             raise _fail(path, nos[i0], f"slice at x = {a[i0, 0]} has one point", "give each slice >= 2 points")
         slices.append(Profile(f"{path.stem}@{a[i0, 0]:g}", a[i0:i1, 1], a[i0:i1, 2], "rail", str(path)))
     return SliceSet(path.stem, xs, slices, None, str(path))
+
+
+def _floats(row: str) -> bool:
+    """Whether every comma-separated token of row is a number (Python's float syntax)."""
+    try:
+        [float(t) for t in row.split(",")]
+    except ValueError:
+        return False
+    return True
 
 
 def write_slice_csv(sliceset: SliceSet, path) -> Path:

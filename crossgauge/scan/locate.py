@@ -13,7 +13,9 @@ the crossing's nose between its flaring wing rails is a pattern no plain rail ha
    design cells below it (flangeways) `-FLANGEWAY_PENALTY`, cells off the design 0, so
    other rails and clutter beside the crossing cost nothing and a rail lying where the
    design has a flangeway costs.
-3. The best poses (distinct angles) are refined on a finer grid and handed to the ICP.
+3. The best poses (distinct angles) are refined on a finer grid and handed to the ICP;
+   a pose scoring under `MIN_SCORE_RATIO` of the best one (of either up sign) is dropped
+   before each of those two stages.
 
 `match` of a candidate: the share of its overlapping scan top cells that lie on the
 design's running surface; `covered`: the share of the design's running surface cells
@@ -32,6 +34,12 @@ TOP_MM = -30.0  # design cells above this z are running surface (the nose tip is
 FLANGEWAY_PENALTY = 2.0
 MAX_CELLS = 700  # coarse image cells across the scene (12 mm cells up to 8.4 m)
 FINE_MARGIN_MM = 300.0  # the fine stage keeps the top layer this near the coarse hit
+# A pose whose score is under this share of the best pose's puts under half as many scan
+# cells on the running surface (net of flangeways): not the crossing but a part of it
+# matched elsewhere (the nose turned 180 degrees, one wing rail on the other). Refining
+# and fitting it costs two thirds of a compare and never wins the ICP's count of fitting
+# points; 0.5 keeps every pose near the best one.
+MIN_SCORE_RATIO = 0.5
 
 
 @dataclass
@@ -155,7 +163,7 @@ def locate(P: np.ndarray, surf, *, cell_mm: float = 12.0, step_deg: float = 3.0,
     n0 = v[:, 0]
     Dfine, x0f, y0f = _design_image(surf, fine_cell_mm)
     n_top_design = max(int((Dfine > 0).sum()), 1)
-    found = []
+    coarse = []  # (sign, up frame, top level, centred top layer, its mean, angle, offset, score)
     for sign in (1.0, -1.0):
         u, c0, top = _top_layer(Q, sign * n0, top_band_mm)
         if top.sum() < 50:
@@ -180,42 +188,49 @@ def locate(P: np.ndarray, surf, *, cell_mm: float = 12.0, step_deg: float = 3.0,
         res.sort(key=lambda r: -r[0])
         picked = []
         for score, th, t2 in res:
-            if all(abs(np.angle(np.exp(1j * (th - t)))) > np.radians(10) for t, _ in picked):
-                picked.append((th, t2))
+            if all(abs(np.angle(np.exp(1j * (th - t)))) > np.radians(10) for t, _, _ in picked):
+                picked.append((th, t2, score))
             if len(picked) == keep:
                 break
-        lo_d = np.array([surf.gx[0], surf.gy[0]]) - FINE_MARGIN_MM
-        hi_d = np.array([surf.gx[-1], surf.gy[-1]]) + FINE_MARGIN_MM
-        for th0, t2c in picked:
-            c, s = np.cos(th0), np.sin(th0)
-            xy = T2 @ np.array([[c, s], [-s, c]]) + t2c
-            near = np.all((xy > lo_d) & (xy < hi_d), axis=1)
-            if near.sum() < 50:
-                continue
-            L = T2[near]
-            shape_f = tuple(fft.next_fast_len(int(s + np.ptp(L, axis=0).max() / fine_cell_mm + 4))
-                            for s in Dfine.shape)
-            Dff = fft.rfft2(Dfine, shape_f)
-            best = None
-            for th in th0 + np.radians(np.arange(-step_deg, step_deg + 1e-9, 0.5)):
-                c, s = np.cos(th), np.sin(th)
-                xy = L @ np.array([[c, s], [-s, c]])
-                score, di, dj, lo, S = _correlate(xy, Dfine, Dff, shape_f, fine_cell_mm)
-                if best is None or score > best[0]:
-                    best = (score, th, di, dj, lo, S)
-            score, th, di, dj, lo, S = best
-            hits, over = _overlap(S, Dfine, di, dj)
-            # scan 2-D point q (centred) -> design (x, y) = R(th) q - lo + (di, dj) cell + origin
+        coarse += [(sign, (e1, e2, u), c0, T2, mean2, th, t2, score) for th, t2, score in picked]
+    best_coarse = max((r[-1] for r in coarse), default=0.0)
+    lo_d = np.array([surf.gx[0], surf.gy[0]]) - FINE_MARGIN_MM
+    hi_d = np.array([surf.gx[-1], surf.gy[-1]]) + FINE_MARGIN_MM
+    found = []
+    for sign, (e1, e2, u), c0, T2, mean2, th0, t2c, coarse_score in coarse:
+        if coarse_score < MIN_SCORE_RATIO * best_coarse:
+            continue
+        c, s = np.cos(th0), np.sin(th0)
+        xy = T2 @ np.array([[c, s], [-s, c]]) + t2c
+        near = np.all((xy > lo_d) & (xy < hi_d), axis=1)
+        if near.sum() < 50:
+            continue
+        L = T2[near]
+        shape_f = tuple(fft.next_fast_len(int(s + np.ptp(L, axis=0).max() / fine_cell_mm + 4))
+                        for s in Dfine.shape)
+        Dff = fft.rfft2(Dfine, shape_f)
+        best = None
+        for th in th0 + np.radians(np.arange(-step_deg, step_deg + 1e-9, 0.5)):
             c, s = np.cos(th), np.sin(th)
-            R2 = np.array([[c, -s], [s, c]])
-            t2 = -lo + np.array([di, dj]) * fine_cell_mm + [x0f, y0f]
-            T = np.eye(4)
-            T[:2, :3] = R2 @ np.vstack([e1, e2])
-            T[2, :3] = u
-            T[:2, 3] = t2 - R2 @ mean2
-            T[2, 3] = -c0
-            found.append(Candidate(T, score, hits / max(over, 1), hits / n_top_design,
-                                   f"top view {'up' if sign > 0 else 'down'} "
-                                   f"{np.degrees(th) % 360:.1f} deg"))
+            xy = L @ np.array([[c, s], [-s, c]])
+            score, di, dj, lo, S = _correlate(xy, Dfine, Dff, shape_f, fine_cell_mm)
+            if best is None or score > best[0]:
+                best = (score, th, di, dj, lo, S)
+        score, th, di, dj, lo, S = best
+        hits, over = _overlap(S, Dfine, di, dj)
+        # scan 2-D point q (centred) -> design (x, y) = R(th) q - lo + (di, dj) cell + origin
+        c, s = np.cos(th), np.sin(th)
+        R2 = np.array([[c, -s], [s, c]])
+        t2 = -lo + np.array([di, dj]) * fine_cell_mm + [x0f, y0f]
+        T = np.eye(4)
+        T[:2, :3] = R2 @ np.vstack([e1, e2])
+        T[2, :3] = u
+        T[:2, 3] = t2 - R2 @ mean2
+        T[2, 3] = -c0
+        found.append(Candidate(T, score, hits / max(over, 1), hits / n_top_design,
+                               f"top view {'up' if sign > 0 else 'down'} "
+                               f"{np.degrees(th) % 360:.1f} deg"))
+    best_fine = max((f.score for f in found), default=0.0)
+    found = [f for f in found if f.score >= MIN_SCORE_RATIO * best_fine]
     found.sort(key=lambda c: -c.score)
     return found
