@@ -122,6 +122,25 @@ def _design_image_of(surf, cell: float):
     return img.astype(np.float32), gx[0], gy[0]
 
 
+def _fft_shape(design_shape, xy: np.ndarray, angles, cell: float) -> tuple:
+    """FFT shape for correlating the design image with the scan points xy (m, 2) mm
+    turned by each of the angles (rad): per axis at least the design's cells plus the
+    widest turned scan's, so that no offset wraps onto another (a scan turned 45 degrees
+    is up to 1.4 times as wide as it is unturned). The extents come from the convex hull."""
+    from scipy import fft
+    from scipy.spatial import ConvexHull, QhullError
+
+    try:
+        xy = xy[ConvexHull(xy).vertices]
+    except (QhullError, ValueError):  # degenerate (collinear) points: all of them
+        pass
+    c, s = np.cos(angles), np.sin(angles)
+    # turned as locate turns them: xy @ [[c, s], [-s, c]] = (c x - s y, s x + c y)
+    ex = np.ptp(np.outer(xy[:, 0], c) - np.outer(xy[:, 1], s), axis=0).max()
+    ey = np.ptp(np.outer(xy[:, 0], s) + np.outer(xy[:, 1], c), axis=0).max()
+    return tuple(fft.next_fast_len(int(d + e / cell + 3)) for d, e in zip(design_shape, (ex, ey)))
+
+
 def _correlate(scan_xy: np.ndarray, D: np.ndarray, Df, shape, cell: float):
     """Best offset of the scan occupancy on the design image D: (score, di, dj, origin
     of the scan image, hits on running cells, scan cells overlapping the design)."""
@@ -176,11 +195,11 @@ def locate(P: np.ndarray, surf, *, cell_mm: float = 12.0, step_deg: float = 3.0,
         # across); the fine stage looks near the coarse hit only
         cell = max(cell_mm, float(np.ptp(T2, axis=0).max()) / MAX_CELLS)
         Dc, x0c, y0c = _design_image(surf, cell)
-        span = np.ptp(T2, axis=0).max() / cell + 2
-        shape = tuple(fft.next_fast_len(int(s + span + 2)) for s in Dc.shape)
+        angles = np.radians(np.arange(0.0, 360.0, step_deg))
+        shape = _fft_shape(Dc.shape, T2, angles, cell)
         Df = fft.rfft2(Dc, shape)
         res = []
-        for th in np.radians(np.arange(0.0, 360.0, step_deg)):
+        for th in angles:
             c, s = np.cos(th), np.sin(th)
             xy = T2 @ np.array([[c, s], [-s, c]])
             score, di, dj, lo, S = _correlate(xy, Dc, Df, shape, cell)
@@ -206,11 +225,11 @@ def locate(P: np.ndarray, surf, *, cell_mm: float = 12.0, step_deg: float = 3.0,
         if near.sum() < 50:
             continue
         L = T2[near]
-        shape_f = tuple(fft.next_fast_len(int(s + np.ptp(L, axis=0).max() / fine_cell_mm + 4))
-                        for s in Dfine.shape)
+        angles = th0 + np.radians(np.arange(-step_deg, step_deg + 1e-9, 0.5))
+        shape_f = _fft_shape(Dfine.shape, L, angles, fine_cell_mm)
         Dff = fft.rfft2(Dfine, shape_f)
         best = None
-        for th in th0 + np.radians(np.arange(-step_deg, step_deg + 1e-9, 0.5)):
+        for th in angles:
             c, s = np.cos(th), np.sin(th)
             xy = L @ np.array([[c, s], [-s, c]])
             score, di, dj, lo, S = _correlate(xy, Dfine, Dff, shape_f, fine_cell_mm)
