@@ -138,17 +138,19 @@ def _march(step, x_mid, y, bound, xi, eta, phi, l1, l2, l3, mu):
     # tractions as complex numbers tx + i·ty: half the numpy calls per step
     inc = step * (xi / l1 - phi * y / l3) + 1j * (step * (eta / l2 + phi / l3 * x_mid))
     trac = np.empty((n_x, n_y), dtype=complex)
-    scale = np.empty((n_x, n_y))
+    # where the bound is 0 (μ = 0, off the patch) the traction is 0: scale 0, never 0/0
+    scale = np.zeros((n_x, n_y))
+    live = bound > 0.0
     p = np.zeros(n_y, dtype=complex)
     mag = np.empty(n_y)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore"):
         for k in range(n_x):
             p += inc[k]
             np.abs(p, out=mag)
             # scale back onto the bound where it is exceeded; direction is kept
-            # (bound/0 = inf → 1; 0/0 only when μ = 0 or off the patch, handled below)
-            np.minimum(np.divide(bound[k], mag, out=scale[k]), 1.0, out=scale[k])
-            np.nan_to_num(scale[k], copy=False, nan=0.0)
+            # (bound/0 = inf → 1)
+            np.divide(bound[k], mag, out=scale[k], where=live[k])
+            np.minimum(scale[k], 1.0, out=scale[k])
             p *= scale[k]
             trac[k] = p
     if mu == 0.0:

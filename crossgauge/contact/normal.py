@@ -174,6 +174,18 @@ def _rect_influence(xc, yc, hx, hy):
     return F(x2, y2) - F(x1, y2) - F(x2, y1) + F(x1, y1)
 
 
+def _grid_influence(nx: int, ny: int, dx: float, dy: float, cells=None):
+    """The influence matrix of _rect_influence between the cells of an nx x ny grid of
+    dx x dy cells: (k, k) for the k row-major flat cell indices `cells` (None: all).
+    It depends on the cells' index differences only, so F is evaluated on the
+    (2 nx - 1) x (2 ny - 1) differences and gathered, not once per pair of cells."""
+    di = np.arange(-(nx - 1), nx) * dx
+    dj = np.arange(-(ny - 1), ny) * dy
+    T = _rect_influence(di[:, None], dj[None, :], 0.5 * dx, 0.5 * dy)
+    i, j = np.divmod(np.arange(nx * ny) if cells is None else np.asarray(cells), ny)
+    return T[(i[:, None] - i[None, :]) + nx - 1, (j[:, None] - j[None, :]) + ny - 1]
+
+
 def bem_normal(gap, dx, dy, delta, e_star, max_iter: int = 200):
     """Boundary-element normal contact on a grid: pressures p >= 0 (MPa) on (nx, ny)
     elements of size dx × dy (mm) for the rigid gap `gap` (nx, ny) (mm, >= 0 somewhere 0)
@@ -181,9 +193,7 @@ def bem_normal(gap, dx, dy, delta, e_star, max_iter: int = 200):
     gap − δ + u(p) = 0; outside p = 0 and gap − δ + u >= 0; u = (1/(π E*)) Σ C p.
     Active-set iteration (Kalker's NORM). Returns (p (nx, ny), N (N))."""
     nx, ny = gap.shape
-    X, Y = np.meshgrid(np.arange(nx) * dx, np.arange(ny) * dy, indexing="ij")
-    xs, ys = X.ravel(), Y.ravel()
-    C = _rect_influence(xs[:, None] - xs[None, :], ys[:, None] - ys[None, :], 0.5 * dx, 0.5 * dy)
+    C = _grid_influence(nx, ny, dx, dy)
     p = _active_set(C / (np.pi * e_star), gap.ravel() - delta, max_iter)
     return p.reshape(nx, ny), float(p.sum() * dx * dy)
 
@@ -237,8 +247,6 @@ def bem_patch(f, A, dy, delta, e_star, cells: int = BEM_CELLS):
     xc = (np.arange(cells) - (cells - 1) / 2.0) * hx
     gap = fy[None, :] + Ay[None, :] * xc[:, None] ** 2
     inside = np.flatnonzero((gap < delta).ravel())
-    X, Y = np.meshgrid(xc, yc, indexing="ij")
-    xs, ys = X.ravel()[inside], Y.ravel()[inside]
-    C = _rect_influence(xs[:, None] - xs[None, :], ys[:, None] - ys[None, :], 0.5 * hx, 0.5 * hy) / (np.pi * e_star)
+    C = _grid_influence(cells, len(yc), hx, hy, inside) / (np.pi * e_star)
     p = _active_set(C, gap.ravel()[inside] - delta)
     return float(p.sum() * hx * hy), float(p.max()), float(np.count_nonzero(p) * hx * hy)

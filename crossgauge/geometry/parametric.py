@@ -20,7 +20,6 @@ from functools import cached_property
 
 import numpy as np
 from scipy.interpolate import BSpline, PchipInterpolator
-from scipy.optimize import brentq
 
 from ..profiles.rails import rail_head
 from .design import Design
@@ -172,13 +171,17 @@ class ParametricCrossing:
         if self.has_nose(x):
             spline = self.nose_spline(x)
             w = float(self.nose_width(x))
-            for i, yi in enumerate(y):
-                if 0.0 <= yi <= w:
-                    if yi in (0.0, w):
-                        t = 0.0 if yi == 0.0 else 1.0
-                    else:
-                        t = brentq(lambda t: spline(t)[0] - yi, 0.0, 1.0, xtol=1e-13)
-                    z[i] = max(z[i], float(spline(t)[1]))
+            on = (y >= 0.0) & (y <= w)
+            yi = y[on]
+            # t where the spline's y is yi: bisection on all points at once (y(0) = 0 < yi <
+            # y(1) = w), 47 halvings to 1e-14 in t; the ends exactly
+            lo, hi = np.zeros_like(yi), np.ones_like(yi)
+            for _ in range(47):
+                mid = 0.5 * (lo + hi)
+                below = spline(mid)[:, 0] < yi
+                lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
+            t = np.where(yi == 0.0, 0.0, np.where(yi == w, 1.0, 0.5 * (lo + hi)))
+            z[on] = np.maximum(z[on], spline(t)[:, 1])
         return z
 
     def solid(self, tolerance: float = 0.02):
