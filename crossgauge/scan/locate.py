@@ -161,6 +161,33 @@ def _correlate(scan_xy: np.ndarray, D: np.ndarray, Df, shape, cell: float):
     return float(corr.flat[k]), int(di), int(dj), lo, S
 
 
+def _correlate_opposite(scan_xy: np.ndarray, D: np.ndarray, Df, shape, cell: float):
+    """_correlate's best (score, offset t2 (2,) mm) for the scan points scan_xy and for
+    them turned half a turn, from one spectrum: turned by pi the image is S flipped, and
+    its correlation with D is S's convolution with D, read Ss - 1 cells on. The flipped
+    image's lower corner is at -lo - Ss cell (mm, turned frame)."""
+    from scipy import fft
+
+    lo = scan_xy.min(axis=0)
+    ij = np.floor((scan_xy - lo) / cell).astype(np.int64)
+    S = np.zeros((ij[:, 0].max() + 1, ij[:, 1].max() + 1), dtype=np.float32)
+    S[ij[:, 0], ij[:, 1]] = 1.0
+    Sf = fft.rfft2(S, shape)
+    out = []
+    for conv, spec in ((False, Df * np.conj(Sf)), (True, Df * Sf)):
+        corr = fft.irfft2(spec, shape)
+        k = int(np.argmax(corr))
+        d = np.array(np.unravel_index(k, shape))
+        if conv:  # offsets -(Ss - 1) .. Ds - 1 at indices 0 .. Ds + Ss - 2: no wrap
+            origin = -lo - np.array(S.shape) * cell
+            d = d - (np.array(S.shape) - 1)
+        else:  # offsets wrap around: one beyond the design image is a negative one
+            origin = lo
+            d = np.where(d > np.array(shape) - np.array(S.shape), d - np.array(shape), d)
+        out.append((float(corr.flat[k]), -origin + d * cell))
+    return out
+
+
 def _overlap(S, D, di, dj):
     """(scan cells on running cells, scan cells on the design at all) at offset (di, dj)."""
     si, sj = np.nonzero(S)
@@ -195,15 +222,16 @@ def locate(P: np.ndarray, surf, *, cell_mm: float = 12.0, step_deg: float = 3.0,
         # across); the fine stage looks near the coarse hit only
         cell = max(cell_mm, float(np.ptp(T2, axis=0).max()) / MAX_CELLS)
         Dc, x0c, y0c = _design_image(surf, cell)
-        angles = np.radians(np.arange(0.0, 360.0, step_deg))
+        # every step_deg over half a turn, each angle with its opposite (one spectrum)
+        angles = np.radians(np.arange(0.0, 180.0, step_deg))
         shape = _fft_shape(Dc.shape, T2, angles, cell)
         Df = fft.rfft2(Dc, shape)
         res = []
         for th in angles:
             c, s = np.cos(th), np.sin(th)
             xy = T2 @ np.array([[c, s], [-s, c]])
-            score, di, dj, lo, S = _correlate(xy, Dc, Df, shape, cell)
-            res.append((score, th, -lo + np.array([di, dj]) * cell + [x0c, y0c]))
+            for turn, (score, t2) in zip((0.0, np.pi), _correlate_opposite(xy, Dc, Df, shape, cell)):
+                res.append((score, th + turn, t2 + [x0c, y0c]))
         res.sort(key=lambda r: -r[0])
         picked = []
         for score, th, t2 in res:
