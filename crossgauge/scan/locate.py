@@ -141,15 +141,22 @@ def _fft_shape(design_shape, xy: np.ndarray, angles, cell: float) -> tuple:
     return tuple(fft.next_fast_len(int(d + e / cell + 3)) for d, e in zip(design_shape, (ex, ey)))
 
 
+def _raster(scan_xy: np.ndarray, cell: float):
+    """(lower corner (2,) mm, occupancy image float32): the cells of size cell holding
+    a point of scan_xy (m, 2) mm."""
+    lo = scan_xy.min(axis=0)
+    ij = np.floor((scan_xy - lo) / cell).astype(np.int64)
+    S = np.zeros((ij[:, 0].max() + 1, ij[:, 1].max() + 1), dtype=np.float32)
+    S[ij[:, 0], ij[:, 1]] = 1.0
+    return lo, S
+
+
 def _correlate(scan_xy: np.ndarray, D: np.ndarray, Df, shape, cell: float):
     """Best offset of the scan occupancy on the design image D: (score, di, dj, origin
     of the scan image, hits on running cells, scan cells overlapping the design)."""
     from scipy import fft
 
-    lo = scan_xy.min(axis=0)
-    ij = np.floor((scan_xy - lo) / cell).astype(np.int64)
-    S = np.zeros((ij[:, 0].max() + 1, ij[:, 1].max() + 1), dtype=np.float32)
-    S[ij[:, 0], ij[:, 1]] = 1.0
+    lo, S = _raster(scan_xy, cell)
     Sf = fft.rfft2(S, shape)
     # corr[k] = sum_p S[p] D[p + k]: D's spectrum times the conjugate of S's
     corr = fft.irfft2(Df * np.conj(Sf), shape)
@@ -168,10 +175,7 @@ def _correlate_opposite(scan_xy: np.ndarray, D: np.ndarray, Df, shape, cell: flo
     image's lower corner is at -lo - Ss cell (mm, turned frame)."""
     from scipy import fft
 
-    lo = scan_xy.min(axis=0)
-    ij = np.floor((scan_xy - lo) / cell).astype(np.int64)
-    S = np.zeros((ij[:, 0].max() + 1, ij[:, 1].max() + 1), dtype=np.float32)
-    S[ij[:, 0], ij[:, 1]] = 1.0
+    lo, S = _raster(scan_xy, cell)
     Sf = fft.rfft2(S, shape)
     out = []
     for conv, spec in ((False, Df * np.conj(Sf)), (True, Df * Sf)):
