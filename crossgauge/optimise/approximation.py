@@ -80,7 +80,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-__all__ = ["FORMS", "LEGACY_FORMS", "Approximation", "Assembly", "fit_response", "positive_map"]
+__all__ = ["FORMS", "LEGACY_FORMS", "Approximation", "Assembly", "Stack", "fit_response", "positive_map"]
 
 #: Names of the available forms, in the tie-breaking order (simplest first).
 FORMS = ("linear", "reciprocal", "multiplicative", "exponential", "inverse", "separable", "quadratic")
@@ -186,14 +186,67 @@ class Approximation:
                     dz[j] += c * t[i]
                     k += 1
             dz = dz / self.size
-        z = self.coef[0] + self._phi(u) @ a
         if resp == "identity":
-            dy = 1.0
-        elif resp == "log":
+            return 1.0 * dz
+        z = self.coef[0] + self._phi(u) @ a
+        if resp == "log":
             dy = np.exp(min(z, 700.0))
         else:
             dy = -1.0 / _safe_z(z) ** 2
         return dy * dz
+
+    def at(self, phi: np.ndarray) -> float:
+        """Model value from the basis row phi = self._phi(u) (Stack shares it)."""
+        return float(_back(_SPEC[self.form][1], self.coef[0] + phi @ self.coef[1:], self.shift))
+
+
+def _basis_key(a):
+    """What a basis row depends on: the variable kind and the maps (None: not shared)."""
+    if not isinstance(a, Approximation):
+        return None
+    return (_SPEC[a.form][0],) + tuple(getattr(a, k).tobytes() for k in ("centre", "size", "alpha", "gamma"))
+
+
+class Stack:
+    """Approximations of several responses, each raised by a margin (response units),
+    evaluated together: the sub-problem solver asks for every constraint at once some 10^5
+    times a run. A basis row is computed once per variable kind and maps (linear,
+    exponential and inverse share theirs), then each response takes its own dot product,
+    so the values are each approximation's own, bit for bit. An Assembly is evaluated
+    alone."""
+
+    def __init__(self, approximations, margins=None):
+        self.items = list(approximations)
+        self.margins = np.zeros(len(self.items)) if margins is None else np.asarray(margins, float)
+        groups: dict = {}
+        self.alone = []
+        for j, a in enumerate(self.items):
+            key = _basis_key(a)
+            if key is None:
+                self.alone.append(j)
+            else:
+                groups.setdefault(key, []).append(j)
+        self.groups = [(self.items[idx[0]], idx) for idx in groups.values()]
+
+    def __len__(self) -> int:
+        return len(self.items)
+
+    def __call__(self, u: np.ndarray) -> np.ndarray:
+        """Values (m,) at the scaled point u (n,), margins added."""
+        u = np.asarray(u, float)
+        out = np.empty(len(self.items))
+        for lead, idx in self.groups:
+            phi = lead._phi(u)
+            for j in idx:
+                out[j] = self.items[j].at(phi)
+        for j in self.alone:
+            out[j] = self.items[j](u)
+        return out + self.margins
+
+    def jac(self, u: np.ndarray) -> np.ndarray:
+        """Gradients (m, n) at the scaled point u (n,)."""
+        u = np.asarray(u, float)
+        return np.array([a.grad(u) for a in self.items]).reshape(len(self.items), u.size)
 
 
 @functools.lru_cache(maxsize=None)
@@ -221,6 +274,9 @@ def _basis(kind, u, centre, size, alpha, gamma):
 
 def _safe_z(z):
     # keep the inverse form finite if the sub-problem solver probes where a0 + a.t -> 0
+    if np.ndim(z) == 0:  # one point (the sub-problems): no array round trip
+        z = float(z)
+        return z if abs(z) >= 1e-12 else (-1e-12 if z < 0 else 1e-12)
     z = np.asarray(z, float)
     return np.where(np.abs(z) < 1e-12, np.where(z < 0, -1e-12, 1e-12), z)
 

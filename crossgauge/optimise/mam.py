@@ -66,7 +66,7 @@ from scipy.optimize import OptimizeResult
 
 from crossgauge.errors import CrossgaugeError
 from crossgauge import _json as stable_json
-from crossgauge.optimise.approximation import FORMS, fit_response, positive_map
+from crossgauge.optimise.approximation import FORMS, Stack, fit_response, positive_map
 from crossgauge.optimise.executors import SerialExecutor
 
 __all__ = ["MAMOptions", "MAMResult", "STATUS", "minimize_mam"]
@@ -605,12 +605,10 @@ def _solve_sub(fa, gas, lo, size, starts, method):
         return fa.grad(lo + t * size) * size / fs
 
     def gvec(t):
-        u = lo + t * size
-        return np.array([1.0 - ga(u) for ga in gas])
+        return 1.0 - gas(lo + t * size)
 
     def gjac(t):
-        u = lo + t * size
-        return np.array([-ga.grad(u) * size for ga in gas]).reshape(m, n)
+        return -gas.jac(lo + t * size) * size
 
     bounds = [(0.0, 1.0)] * n
     cands = []
@@ -870,8 +868,7 @@ def _mam(run: _Run, x0, opts: MAMOptions, callback=None) -> MAMResult:
         starts += [srng.random(n) for _ in range(max(0, opts.n_starts - 2))]
         # noise margin: the sub-problem aims at g~_j <= 1 - noise_margin sigma_j, so that the
         # points near the optimum stay feasible under the noise (MAMOptions.noise_margin)
-        sub_g = gas if opts.noise_margin <= 0 else [_Tightened(ga, opts.noise_margin * ga.noise)
-                                                     for ga in gas]
+        sub_g = Stack(gas, [opts.noise_margin * ga.noise for ga in gas] if opts.noise_margin > 0 else None)
         u_star = _solve_sub(fa, sub_g, lo, sz, starts[: max(1, opts.n_starts)], opts.subproblem_method)
         u_star = np.clip(u_star, lo, hi)
         # re-use an existing evaluation at exactly this x instead of repeating it
@@ -930,19 +927,6 @@ def _mam(run: _Run, x0, opts: MAMOptions, callback=None) -> MAMResult:
         if opts.fun_estimate == "fit":
             res.fun = _fitted_fun(run, ib, last_fit, opts, alpha, gamma, qbias)
     return res
-
-
-class _Tightened:
-    """An approximation of g_j shifted up by a margin (response units)."""
-
-    def __init__(self, ga, margin):
-        self.ga, self.margin = ga, float(margin)
-
-    def __call__(self, u):
-        return self.ga(u) + self.margin
-
-    def grad(self, u):
-        return self.ga.grad(u)
 
 
 def _noise_estimate(last_fit):
