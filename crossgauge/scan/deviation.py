@@ -151,20 +151,16 @@ class DesignSurface:
         # Where the height field may answer the normal distance (see `closest`): nodes
         # whose box of half-width R mm holds only smooth nodes (defined, slope <=
         # SMOOTH_SLOPE: no face, edge or nose tip nearby), for R in CLEAR_MM; a node's
-        # clearance is the largest such R (0: none). Box sums by an integral image: O(n).
+        # clearance is the largest such R (0: none). A box maximum filter of the bad nodes
+        # per R (separable, O(n); the box ends at the grid's edge).
+        from scipy import ndimage
+
         bad = ~np.isfinite(self.gz) | (self.slope > SMOOTH_SLOPE)
-        S = np.zeros((bad.shape[0] + 1, bad.shape[1] + 1), dtype=np.int32)
-        S[1:, 1:] = np.cumsum(np.cumsum(bad, axis=0, dtype=np.int32), axis=1)
         self.clearance = np.zeros(bad.shape, dtype=np.float32)
-        nx_, ny_ = bad.shape
         for R in CLEAR_MM:
             ri, rj = int(np.ceil(R / self.dx)), int(np.ceil(R / self.dy))
-            i0 = np.clip(np.arange(nx_) - ri, 0, nx_)
-            i1 = np.clip(np.arange(nx_) + ri + 1, 0, nx_)
-            j0 = np.clip(np.arange(ny_) - rj, 0, ny_)
-            j1 = np.clip(np.arange(ny_) + rj + 1, 0, ny_)
-            box = (S[i1][:, j1] - S[i0][:, j1] - S[i1][:, j0] + S[i0][:, j0])
-            self.clearance[box == 0] = R
+            near = ndimage.maximum_filter(bad, size=(2 * ri + 1, 2 * rj + 1), mode="constant", cval=False)
+            self.clearance[~near] = R
 
     # --- height field ---
     def _cell(self, x, y):
