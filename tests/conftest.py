@@ -131,7 +131,14 @@ SHARED_GROUPS = {"test_scan_compare.py": "compared-samples", "test_scan_report.p
                  "test_laser.py": "compared-samples"}
 
 
+# the files with the longest tests (`--durations`), handed out first, so that the short
+# tests fill both workers' ends instead of one worker finishing a long test alone
+LONG_FIRST = ("test_network.py", "test_scan_track.py", "test_templates_property.py", "test_mam.py",
+              "test_scan_compare.py", "test_scan_report.py", "test_photos.py")
+
+
 def pytest_collection_modifyitems(config, items):
+    items.sort(key=lambda it: LONG_FIRST.index(it.path.name) if it.path.name in LONG_FIRST else len(LONG_FIRST))
     for item in items:
         name = item.path.name
         if name not in SPREAD_FILES:
