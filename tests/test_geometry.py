@@ -205,3 +205,21 @@ def test_a_design_ground_from_its_parent_stands_nowhere_above_it(ref_crossing):
     # the record survives a round trip and changes the hash
     again = design_from_dict(json.loads(ground.design.to_json()), source="test")
     assert again.nose.ground_from.hash == parent.hash and again.hash != child.hash
+
+
+def test_exact_height_solves_the_nose_spline_as_brentq_does():
+    """exact_height's nose (all points bisected at once) against scipy's brentq solving the
+    B-spline's y(t) = y for each point alone: the same heights to 1e-9 mm."""
+    from scipy.optimize import brentq
+
+    c = load_crossing(REPO / "optimisation" / "opt1.json")
+    for x in (30.0, 400.0, 1100.0):
+        spline, w = c.nose_spline(x), float(c.nose_width(x))
+        y = np.linspace(0.01, w - 0.01, 57)
+        z_nose = np.array([float(spline(brentq(lambda t: spline(t)[0] - yi, 0.0, 1.0, xtol=1e-13))[1])
+                           for yi in y])
+        z = c.exact_height(x, y)
+        assert np.all(z >= z_nose - 1e-9)  # the surface is the highest of its parts
+        top = z <= z_nose + 1e-6  # where the nose is that highest part, its height is the spline's
+        assert top.sum() > 10
+        np.testing.assert_allclose(z[top], z_nose[top], atol=1e-9)

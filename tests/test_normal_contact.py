@@ -90,3 +90,19 @@ def test_second_patch_takes_load_continuously():
     ratio = np.diff(np.log(two)) / np.diff(np.log(deltas))  # local exponent of N(δ)
     assert ratio.max() < 3.0  # engagement raises the exponent gradually (Hertz: 1.5)
     assert two[-1] > 1.2 * one[-1]  # the second minimum carries its share (measured 1.26x)
+
+
+@pytest.mark.parametrize("nx, ny, dx, dy", [(7, 5, 0.1, 0.05), (12, 9, 0.031, 0.047)])
+def test_grid_influence_is_the_pairwise_love_integral(nx, ny, dx, dy):
+    """The influence matrix built from the cells' index differences equals Love's
+    rectangle integral evaluated for every pair of cell centres, for the whole grid and
+    for a subset of cells."""
+    from crossgauge.contact.normal import _grid_influence, _rect_influence
+
+    X, Y = np.meshgrid(np.arange(nx) * dx, np.arange(ny) * dy, indexing="ij")
+    xs, ys = X.ravel(), Y.ravel()
+    C = _rect_influence(xs[:, None] - xs[None, :], ys[:, None] - ys[None, :], 0.5 * dx, 0.5 * dy)
+    np.testing.assert_allclose(_grid_influence(nx, ny, dx, dy), C, rtol=1e-11, atol=1e-14)
+    cells = np.sort(np.random.default_rng(0).choice(nx * ny, nx * ny // 2, replace=False))
+    np.testing.assert_allclose(_grid_influence(nx, ny, dx, dy, cells), C[np.ix_(cells, cells)],
+                               rtol=1e-11, atol=1e-14)

@@ -145,3 +145,29 @@ def test_surface_from_the_disk_cache_answers_as_the_built_one(ref, tmp_path, mon
     again = design_surface(ref)
     assert np.array_equal(again.closest(P[:100])[0], built.closest(P[:100])[0])
     assert f.stat().st_size > 1_000_000  # rewritten
+
+
+def test_node_clearance_is_the_largest_box_free_of_rough_nodes():
+    """Each height-field node's clearance, checked by brute force on a small grid with
+    undefined nodes and a steep step: the largest R of CLEAR_MM whose box of half-width R
+    (cut at the grid's edge) holds no undefined or steep node, 0 if none."""
+    from types import SimpleNamespace
+
+    from crossgauge.scan.deviation import CLEAR_MM, SMOOTH_SLOPE, DesignSurface
+
+    rng = np.random.default_rng(3)
+    gz = np.cumsum(rng.normal(0, 0.05, (40, 90)), axis=1)
+    gz[:, 60:] += 5.0  # a step: steep between columns 59 and 60
+    gz[rng.integers(0, 40, 6), rng.integers(0, 90, 6)] = np.nan
+    s = DesignSurface.__new__(DesignSurface)
+    s.crossing, s.gz, s.dx, s.dy = SimpleNamespace(floor_z=-40.0), gz, 1.0, 0.2
+    s._derive()
+    bad = ~np.isfinite(gz) | (s.slope > SMOOTH_SLOPE)
+    for i in range(0, 40, 3):
+        for j in range(0, 90, 4):
+            want = 0.0
+            for R in CLEAR_MM:
+                ri, rj = int(np.ceil(R / s.dx)), int(np.ceil(R / s.dy))
+                if not bad[max(i - ri, 0):i + ri + 1, max(j - rj, 0):j + rj + 1].any():
+                    want = R
+            assert s.clearance[i, j] == want, (i, j)
