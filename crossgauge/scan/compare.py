@@ -18,7 +18,7 @@ from .._io import check_output_dir, staged_dir
 from ..errors import CrossgaugeError
 from .deviation import design_surface
 from .grinding import build_maps, group_median, plan_passes, unreachable_zones, volumes
-from .io import ScanFormatError, is_profile_set, read_profile_set, read_scan
+from .io import ScanFormatError, column_median, is_profile_set, read_profile_set, read_scan
 from .register import apply_transform, register
 from .stations import measure_station, station_profile
 
@@ -215,7 +215,7 @@ def _choose_units(cloud, cands, surf, say):
     from .locate import locate
 
     _, ext = plausible_units(cloud.points)
-    c = np.median(cloud.points, axis=0)
+    c = column_median(cloud.points)
     found = {}
     for u in cands:
         say(f"trying the scan in {UNIT_NAMES[u]}")

@@ -434,12 +434,19 @@ def unit_scale(units: str) -> float:
     return UNIT_SCALES[units]
 
 
+def column_median(points: np.ndarray) -> np.ndarray:
+    """np.median(points, axis=0) of (n, k) points, column by column: numpy's axis-0
+    reductions of a C-ordered (n, 3) array step k values at a time (a median of 5 M
+    points 0.4 s, by columns 0.19 s; a minimum of (n, 2) 30 times slower)."""
+    return np.array([np.median(points[:, k]) for k in range(points.shape[1])])
+
+
 def plausible_units(points: np.ndarray, min_mm: float = 150.0, max_mm: float = 20_000.0) -> list:
     """Units under which the cloud's largest extent lies between min_mm (a part of a
     crossing: one template station's width) and max_mm (a crossing of 2-5 m with the
     track around it; a larger scene is given --units), nearest to a crossing's few
     metres first."""
-    ext = float(np.max(points.max(axis=0) - points.min(axis=0)))
+    ext = max(float(np.ptp(points[:, k])) for k in range(points.shape[1]))  # column by column: see column_median
     ok = [u for u, k in UNIT_SCALES.items() if min_mm <= ext * k <= max_mm]
     return sorted(ok, key=lambda u: abs(np.log(ext * UNIT_SCALES[u] / 3000.0))), ext
 

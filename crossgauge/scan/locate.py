@@ -138,13 +138,14 @@ def _fft_shape(design_shape, xy: np.ndarray, angles, cell: float) -> tuple:
     # turned as locate turns them: xy @ [[c, s], [-s, c]] = (c x - s y, s x + c y)
     ex = np.ptp(np.outer(xy[:, 0], c) - np.outer(xy[:, 1], s), axis=0).max()
     ey = np.ptp(np.outer(xy[:, 0], s) + np.outer(xy[:, 1], c), axis=0).max()
-    return tuple(fft.next_fast_len(int(d + e / cell + 3)) for d, e in zip(design_shape, (ex, ey)))
+    # real=True: sizes of 2, 3 and 5 only, which the real transforms take fastest
+    return tuple(fft.next_fast_len(int(d + e / cell + 3), real=True) for d, e in zip(design_shape, (ex, ey)))
 
 
 def _raster(scan_xy: np.ndarray, cell: float):
     """(lower corner (2,) mm, occupancy image float32): the cells of size cell holding
     a point of scan_xy (m, 2) mm."""
-    lo = scan_xy.min(axis=0)
+    lo = np.array([scan_xy[:, 0].min(), scan_xy[:, 1].min()])  # by columns (io.column_median)
     ij = np.floor((scan_xy - lo) / cell).astype(np.int64)
     S = np.zeros((ij[:, 0].max() + 1, ij[:, 1].max() + 1), dtype=np.float32)
     S[ij[:, 0], ij[:, 1]] = 1.0

@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import CrossgaugeError
+from .io import column_median
 
 HELP = ("give an initial pose with --init FILE (4x4 scan-to-design transform, mm) or "
         "--landmarks FILE (3+ rows: scan x y z, design x y z)")
@@ -144,7 +145,7 @@ def register(points: np.ndarray, surf, *, init: np.ndarray | None = None,
     that failed.
     """
     rng = np.random.default_rng(seed)
-    centre = np.median(points, axis=0)
+    centre = column_median(points)
     C = np.eye(4)
     C[:3, 3] = -centre  # recentre in float64 before anything else
     P_all = points - centre
