@@ -42,6 +42,13 @@ FINE_MARGIN_MM = 300.0  # the fine stage keeps the top layer this near the coars
 MIN_SCORE_RATIO = 0.5
 
 
+def _strong(score: float, best: float) -> bool:
+    """Whether a pose's score is worth refining beside the best one's (MIN_SCORE_RATIO);
+    when no pose scores above 0 (no crossing in the scan) all are kept, so that the
+    refusal names the best match."""
+    return best <= 0.0 or score >= MIN_SCORE_RATIO * best
+
+
 @dataclass
 class Candidate:
     """A start pose: transform (4, 4) scan (recentred, mm) -> design (mm)."""
@@ -158,15 +165,22 @@ def _correlate(scan_xy: np.ndarray, D: np.ndarray, Df, shape, cell: float):
     from scipy import fft
 
     lo, S = _raster(scan_xy, cell)
-    Sf = fft.rfft2(S, shape)
     # corr[k] = sum_p S[p] D[p + k]: D's spectrum times the conjugate of S's
-    corr = fft.irfft2(Df * np.conj(Sf), shape)
+    score, (di, dj) = _peak(fft.irfft2(Df * np.conj(fft.rfft2(S, shape)), shape), S.shape, False)
+    return score, int(di), int(dj), lo, S
+
+
+def _peak(corr: np.ndarray, scan_shape, convolution: bool):
+    """(largest value, its offset (2,) int) of a correlation (or, convolution=True, of the
+    convolution that stands for the flipped scan's correlation) on the FFT grid."""
     k = int(np.argmax(corr))
-    di, dj = np.unravel_index(k, shape)
-    # offsets wrap around: an offset beyond the design image is a negative one
-    di = di - shape[0] if di > shape[0] - S.shape[0] else di
-    dj = dj - shape[1] if dj > shape[1] - S.shape[1] else dj
-    return float(corr.flat[k]), int(di), int(dj), lo, S
+    d = np.array(np.unravel_index(k, corr.shape))
+    ss = np.array(scan_shape)
+    if convolution:  # offsets -(Ss - 1) .. Ds - 1 at indices 0 .. Ds + Ss - 2: no wrap
+        d = d - (ss - 1)
+    else:  # offsets wrap around: one beyond the design image is a negative one
+        d = np.where(d > np.array(corr.shape) - ss, d - np.array(corr.shape), d)
+    return float(corr.flat[k]), d
 
 
 def _correlate_opposite(scan_xy: np.ndarray, D: np.ndarray, Df, shape, cell: float):
@@ -179,17 +193,9 @@ def _correlate_opposite(scan_xy: np.ndarray, D: np.ndarray, Df, shape, cell: flo
     lo, S = _raster(scan_xy, cell)
     Sf = fft.rfft2(S, shape)
     out = []
-    for conv, spec in ((False, Df * np.conj(Sf)), (True, Df * Sf)):
-        corr = fft.irfft2(spec, shape)
-        k = int(np.argmax(corr))
-        d = np.array(np.unravel_index(k, shape))
-        if conv:  # offsets -(Ss - 1) .. Ds - 1 at indices 0 .. Ds + Ss - 2: no wrap
-            origin = -lo - np.array(S.shape) * cell
-            d = d - (np.array(S.shape) - 1)
-        else:  # offsets wrap around: one beyond the design image is a negative one
-            origin = lo
-            d = np.where(d > np.array(shape) - np.array(S.shape), d - np.array(shape), d)
-        out.append((float(corr.flat[k]), -origin + d * cell))
+    for conv, spec, origin in ((False, Df * np.conj(Sf), lo), (True, Df * Sf, -lo - np.array(S.shape) * cell)):
+        score, d = _peak(fft.irfft2(spec, shape), S.shape, conv)
+        out.append((score, -origin + d * cell))
     return out
 
 
@@ -250,7 +256,7 @@ def locate(P: np.ndarray, surf, *, cell_mm: float = 12.0, step_deg: float = 3.0,
     hi_d = np.array([surf.gx[-1], surf.gy[-1]]) + FINE_MARGIN_MM
     found = []
     for sign, (e1, e2, u), c0, T2, mean2, th0, t2c, coarse_score in coarse:
-        if coarse_score < MIN_SCORE_RATIO * best_coarse:
+        if not _strong(coarse_score, best_coarse):
             continue
         c, s = np.cos(th0), np.sin(th0)
         xy = T2 @ np.array([[c, s], [-s, c]]) + t2c
@@ -283,6 +289,6 @@ def locate(P: np.ndarray, surf, *, cell_mm: float = 12.0, step_deg: float = 3.0,
                                f"top view {'up' if sign > 0 else 'down'} "
                                f"{np.degrees(th) % 360:.1f} deg"))
     best_fine = max((f.score for f in found), default=0.0)
-    found = [f for f in found if f.score >= MIN_SCORE_RATIO * best_fine]
+    found = [f for f in found if _strong(f.score, best_fine)]
     found.sort(key=lambda c: -c.score)
     return found
