@@ -155,8 +155,7 @@ class Approximation:
 
     def __call__(self, u: np.ndarray) -> float:
         """Model value at one scaled point u, shape (n,); response units."""
-        z = self.coef[0] + self._phi(np.asarray(u, float)) @ self.coef[1:]
-        return float(_back(_SPEC[self.form][1], z, self.shift))
+        return self.at(self._phi(np.asarray(u, float)))
 
     def grad(self, u: np.ndarray) -> np.ndarray:
         """Gradient d model / d u at one scaled point u; shape (n,)."""
@@ -187,7 +186,7 @@ class Approximation:
                     k += 1
             dz = dz / self.size
         if resp == "identity":
-            return 1.0 * dz
+            return dz
         z = self.coef[0] + self._phi(u) @ a
         if resp == "log":
             dy = np.exp(min(z, 700.0))
