@@ -219,7 +219,7 @@ def contact_cmd(
     load: float = typer.Option(89000.0, "--load", help="Vertical wheel load (N)."),
     normal: str = typer.Option("strip", "--normal",
                                help="Normal contact: strip (from the actual gap, as simulate), hertz, or bem "
-                                    "(boundary elements over the same gap: the accurate reference, seconds)."),
+                                    "(boundary elements over the same gap: the accurate reference, ~0.3 s)."),
     as_json: bool = typer.Option(False, "--json", help="Print the full report as JSON."),
 ):
     """Quasi-static contact of one wheel on a rail profile or crossing.
@@ -232,13 +232,13 @@ def contact_cmd(
     """
     import json
 
-    from .contact.quasistatic import contact_report, format_report
+    from .contact.quasistatic import METHODS, contact_report, format_report
 
     # beyond ±50 mm the wheel (tread 135 mm) has left the 70 mm rail head
     _number(y, "--y", "mm (lateral wheelset displacement)", lo=-50.0, hi=50.0)
     _number(load, "--load", "N", lo=0.0, lo_open=True)
-    if normal not in ("strip", "hertz", "bem"):
-        raise CrossgaugeError(f"--normal {normal!r}: use strip, hertz or bem")
+    if normal not in METHODS:
+        raise CrossgaugeError(f"--normal {normal!r}: use {', '.join(METHODS[:-1])} or {METHODS[-1]}")
     rail_arg = rail
     if Path(rail).suffix.lower() in (".json", ".slcs") or Path(rail).exists():
         path = _input(Path(rail), "--rail")

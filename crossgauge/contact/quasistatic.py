@@ -6,13 +6,14 @@ until the vertical components of its normal forces carry the wheel load:
     Σ_p N_p cos γ_p = load,   N_p = N_p(δ_p),   δ_p = max(z_touch,p − z, 0) · cos γ_p,
 
 with N_p(δ) by the strip method over the patch's actual gap (`normal="strip"`, default, as
-`simulate`: crossgauge.contact.normal, through a one-cell contact table, so one patch per
-rail part as in a passage, power laws between its approach levels, from the gaps of
-`tables.patch_gaps`) or by Hertz from the
-first-touch curvatures (`normal="hertz"`: N_p = c_h,p δ_p^1.5, every potential patch), or
-by boundary elements over the strip method's gap (`normal="bem"`, the accurate reference:
-normal.bem_patch, the classical method of CONTACT; seconds per case): the equilibrium
-of the strip method is refined by Newton steps on the wheel height with BEM forces.
+`simulate`: crossgauge.contact.normal on the gaps of `tables.patch_gaps`, the search a
+contact table makes, so one patch per rail part as in a passage, with power laws between
+the table's approach levels) or by Hertz from the first-touch curvatures
+(`normal="hertz"`: N_p = c_h,p δ_p^1.5, every potential patch), or by boundary elements
+over the strip method's gap (`normal="bem"`, the accurate reference: normal.bem_patch,
+the classical method of CONTACT; a quarter to a third of a second per case): the
+equilibrium of the strip method is refined by Newton steps on the wheel height with BEM
+forces.
 
 z the wheel height (axle height − r0, mm), z_touch,p the height at which patch p first
 touches (crossgauge.contact.search), γ_p its contact angle. Approximation (documented):
@@ -202,8 +203,7 @@ def quasistatic_contact(rail, wheel, x_mm, y_mm, load_n, r0=460.0, e_modulus=210
     if normal == "bem":
         z, n, p0 = _bem_equilibrium(owners, z, zt, cg, load, e_star)
     else:
-        for k, law in enumerate(laws):
-            d_k = approaches(z)[k]
+        for k, (law, d_k) in enumerate(zip(laws, approaches(z))):
             if d_k > 0:
                 n[k], a[k], b[k] = law(d_k)
                 if normal == "hertz":
