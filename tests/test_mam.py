@@ -242,6 +242,28 @@ def test_reuse_after_good_fit_reaches_closed_form_optimum_sooner():
     assert hit < hit_in_box, (hit, hit_in_box)
 
 
+def test_fit_grow_reaches_cantilever_optimum_with_fewer_evaluations():
+    # Vanderplaats' stepped cantilever, noise-free: V* = 65 419.66 cm^3 (SLSQP from 10
+    # starts to ftol 1e-14, the book's ~65 400; testproblems.CantileverBeam). Its stresses
+    # and aspect ratios are exactly multiplicative, so after a good approximation the
+    # points further out predict well: growing the fit region (MAMOptions.fit_grow) counts
+    # them instead of new plan points, and 1 % of V* (feasible) comes sooner.
+    p = CantileverBeam()
+
+    def run(grow):
+        r = minimize_mam(p, p.x0, p.bounds, p.constraints, MAMOptions(max_evals=90, fit_grow=grow))
+        hit = next((i + 1 for i, h in enumerate(r.history)
+                    if max(h["g"]) <= 1 + 1e-3 and h["f"] <= 1.01 * p.f_opt), None)
+        return r, hit
+
+    r, hit = run(4.0)
+    _, hit_plain = run(1.0)
+    assert hit is not None and hit_plain is not None and hit < hit_plain, (hit, hit_plain)
+    assert abs(r.fun_evaluated - p.f_opt) < 0.005 * p.f_opt and max(r.constraints) <= 1 + 1e-3
+    with pytest.raises(CrossgaugeError, match="fit_grow"):
+        minimize_mam(p, p.x0, p.bounds, p.constraints, MAMOptions(fit_grow=0.5))
+
+
 def test_noise_estimate_is_the_noise_not_the_lack_of_fit():
     # a response no form reproduces exactly (an exponential of a quadratic) plus Gaussian
     # noise of known sigma: Approximation.noise, the smallest residual of the forms fitted,

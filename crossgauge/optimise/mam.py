@@ -11,7 +11,8 @@ limits") of the scaled design space ``u in [0, 1]^n`` (``u = (x - lb) / (ub - lb
    (full-rank linear design), at least ``min_new_points`` new ones; after an
    approximation that predicted its optimum well (error <= ``reuse_error``) the
    fit-region points count towards the span too, so a move needs fewer than n + 1 new
-   points (not for n <= quadratic_plan_max_n, nor once the box is down to min_box);
+   points (not for n <= quadratic_plan_max_n, nor once the box is down to min_box), and
+   with ``fit_grow`` > 1 the fit region then grows until it holds the plan's size;
 2. the objective and every constraint are approximated by weighted least squares over
    intrinsically linear forms, the form chosen per response by weighted leave-one-out
    cross-validation error, biased towards the quadratic for small n (``quadratic_bias``)
@@ -123,6 +124,21 @@ class MAMOptions:
     """Earlier points within the box scaled by this factor about its centre (per variable,
     >= 1) are fitted and count towards the plan: fewer new points per move (noisy
     Rosenbrock 1e-3: 139 -> 80 evaluations to 1 %, with quality_bad 1.0)."""
+    fit_grow: float = 1.0
+    """After a good approximation (the re-use of reuse_error), while the fit region holds
+    fewer than the plan's max(n + 2, ceil(plan_factor (n + 1))) points, it is doubled, up
+    to fit_region x fit_grow (box-side units), so that earlier points further out are
+    fitted and counted instead of new plan points: after a shrink or a move the 3-box
+    region often held 5-7 of the 17 points the cantilever's plan wants, and 10 new points
+    were evaluated where the forms (multiplicative stresses and deflection) were known to
+    predict well. 1: no growth (the old path, bit-identical). Why 1, not 4
+    (bench/bench_optimisers.py 'MAM-grow', evaluations to 1 %, seeds 0-9): 4 takes the
+    noisy cantilever 10-D from a median of 70 to 52 (seeds 0-2: 68/71/64 -> 52/60/55;
+    fit_grow 2: 59, 8: 58; with reuse_error 0.5 as well 41, but Hartmann-6 42 -> 46) and the welded beam 1e-2 from 5 of 10 seeds reached to 6 (median 68),
+    leaves Hartmann-6, Rosen-Suzuki 1e-2 and the reciprocal sum unchanged (medians 42,
+    18, 18), but makes the welded beam 1e-3 slower in 4 of 10 seeds by 1-4 evaluations
+    (median 20 -> 22, seed 2 18 -> 22): a trade-off, not a free gain, so it is opt-in.
+    With n <= quadratic_plan_max_n there is no re-use, hence no growth."""
     max_fit_points: int | None = None
     """Fit on at most this many fit-region points nearest to the best (None: max(8, 4(n+1)))."""
     forms: tuple[str, ...] = FORMS
@@ -730,6 +746,8 @@ def minimize_mam(
         raise CrossgaugeError(f"MAMOptions.noise_margin {opts.noise_margin!r}: give a number >= 0 (sigmas)")
     if not (isinstance(opts.reuse_error, (int, float)) and opts.reuse_error >= 0):
         raise CrossgaugeError(f"MAMOptions.reuse_error {opts.reuse_error!r}: give a number >= 0 (0: no re-use)")
+    if not (isinstance(opts.fit_grow, (int, float)) and opts.fit_grow >= 1):
+        raise CrossgaugeError(f"MAMOptions.fit_grow {opts.fit_grow!r}: give a number >= 1 (1: no growth)")
     if resume and history is None:
         raise CrossgaugeError("resume=True needs history=<path of the JSON-lines file>; pass history")
     x0, lb, ub = _check_inputs(x0, bounds)
@@ -833,7 +851,12 @@ def _mam(run: _Run, x0, opts: MAMOptions, callback=None) -> MAMResult:
             break
         lo, hi = _box(centre, size)
         sz = hi - lo
-        inbox, near = _near_points(run, lo, sz, opts.fit_region)
+        region = opts.fit_region
+        inbox, near = _near_points(run, lo, sz, region)
+        while reuse and len(inbox) + len(near) < n_want and region < opts.fit_region * opts.fit_grow:
+            # a good fit: points further out are counted before new ones (MAMOptions.fit_grow)
+            region = min(2.0 * region, opts.fit_region * opts.fit_grow)
+            inbox, near = _near_points(run, lo, sz, region)
         rng = np.random.default_rng([opts.seed, k])
         n_span = len(inbox) + (len(near) if reuse else 0)
         new = _plan([run.U[i] for i in inbox + near], n_span, lo, sz, opts.min_new_points, n_want,
@@ -844,7 +867,7 @@ def _mam(run: _Run, x0, opts: MAMOptions, callback=None) -> MAMResult:
             status = 2
             break
         ib = _best_index(run, opts.feas_tol)
-        inbox, near = _near_points(run, lo, sz, opts.fit_region)
+        inbox, near = _near_points(run, lo, sz, region)
         if ib is None or not inbox:
             # nothing evaluated successfully yet: shrink around the start and try again
             size = np.maximum(size * opts.shrink_bad, 1e-12)
