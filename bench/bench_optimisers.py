@@ -6,8 +6,9 @@ once. Peers: COBYQA, COBYLA, SLSQP (finite differences), Nelder-Mead, Powell (ex
 penalty) and differential evolution (population 5n, penalty), their settings in
 ``PeerOptions``. MAM: the current defaults (separable quadratic form, 2-sigma noise
 margin, fit-region points re-used after a good approximation), ``MAM-asm`` the same with
-the regression assembly of forms, ``MAM-old`` the forms without the separable quadratic,
-no margin, no re-use (the shipped opt1/opt2 path).
+the regression assembly of forms, ``MAM-grow`` the same with ``fit_grow=4`` (the fit
+region grown after a good approximation, MAMOptions.fit_grow), ``MAM-old`` the forms
+without the separable quadratic, no margin, no re-use (the shipped opt1/opt2 path).
 
 Measures, per run (from its history):
 * evaluations to 1 %: the first evaluation whose TRUE (noise-free) objective is within
@@ -20,7 +21,9 @@ Medians over the seeds (a miss counts worse than any hit; not reached in most se
 
 The benchmark problems (crossgauge.optimise.testproblems, the ones MAM was tuned on):
 Rosenbrock 2-D with absolute noise 1e-3 and 1e-2, the 10-D stepped cantilever with
-relative noise 1e-3 (noisy, constrained). Checked independently of them: Hartmann-6,
+relative noise 1e-3 (noisy, constrained). Checked independently of them: the same
+Rosenbrock problems from a seeded start (``seeded_start``: uniform in the bounds, the
+classical start being one where a coordinate search is lucky), Hartmann-6,
 Hartmann-3, Branin (smooth, unconstrained, Dixon and Szegoe 1978), Rosen-Suzuki with noise
 1e-2, the welded beam with noise 1e-3 and 1e-2 and the 8-D reciprocal sum with noise 1e-3
 (noisy, constrained; closed-form optimum).
@@ -57,14 +60,28 @@ from _machine import versions as library_versions  # noqa: E402  (bench/ is the 
 SEEDS = (0, 1, 2)
 FEAS_TRUE = 5e-3
 BUDGETS = (50, 100)
-METHODS = ("MAM", "MAM-asm", "MAM-old", "cobyqa", "cobyla", "slsqp", "nelder-mead", "powell",
+METHODS = ("MAM", "MAM-asm", "MAM-grow", "MAM-old", "cobyqa", "cobyla", "slsqp", "nelder-mead", "powell",
            "differential-evolution")
-PEERS = METHODS[3:]
+PEERS = tuple(m for m in METHODS if not m.startswith("MAM"))
+
+
+def seeded_start(p, seed):
+    """p with x0 drawn uniformly inside its bounds (RNG seeded by (2026, seed)): the
+    classical Rosenbrock start (-1.2, 1) has x2 = 1 already, so one coordinate line search
+    along x1 (Powell's first) lands next to the optimum, an artefact of that start."""
+    b = np.asarray(p.bounds, float)
+    p.x0 = np.random.default_rng([2026, seed]).uniform(b[:, 0], b[:, 1])
+    return p
+
 
 # name, factory(seed), budget, benchmark?, noisy and constrained?
 PROBLEMS = [
     ("Rosenbrock 2-D 1e-3", lambda s: Rosenbrock(2, noise=1e-3, seed=s), 400, True, False),
     ("Rosenbrock 2-D 1e-2", lambda s: Rosenbrock(2, noise=1e-2, seed=s), 400, True, False),
+    ("Rosenbrock 2-D 1e-3 seeded start", lambda s: seeded_start(Rosenbrock(2, noise=1e-3, seed=s), s), 400,
+     False, False),
+    ("Rosenbrock 2-D 1e-2 seeded start", lambda s: seeded_start(Rosenbrock(2, noise=1e-2, seed=s), s), 400,
+     False, False),
     ("Cantilever 10-D 1e-3", lambda s: CantileverBeam(noise=1e-3, seed=s), 400, True, True),
     ("Hartmann-6", lambda s: Hartmann(6), 200, False, False),
     ("Hartmann-3", lambda s: Hartmann(3), 200, False, False),
@@ -91,6 +108,8 @@ def options(method, budget, seed, base=None):
             base.setdefault("reuse_error", 0.0)
         if method == "MAM-asm":
             base["assembly"] = True
+        if method == "MAM-grow":
+            base["fit_grow"] = 4.0
         return MAMOptions(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in base.items()})
     names = PeerOptions.__dataclass_fields__
     return PeerOptions(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in base.items() if k in names})
@@ -219,7 +238,7 @@ def run_crossing(task):
 
 def crossing(budget, workers):
     t0 = time.time()
-    tasks = [(p, m, budget) for p in ("opt1", "opt2") for m in METHODS if m != "MAM-asm"]
+    tasks = [(p, m, budget) for p in ("opt1", "opt2") for m in METHODS if m not in ("MAM-asm", "MAM-grow")]
     out = []
     with ProcessPoolExecutor(workers) as ex:
         for k, o in enumerate(ex.map(run_crossing, tasks, chunksize=1)):
