@@ -70,7 +70,7 @@ from crossgauge import _json as stable_json
 from crossgauge.optimise.approximation import FORMS, Stack, fit_response, positive_map
 from crossgauge.optimise.executors import SerialExecutor
 
-__all__ = ["MAMOptions", "MAMResult", "STATUS", "minimize_mam"]
+__all__ = ["MAMOptions", "MAMResult", "STATUS", "check_options", "minimize_mam"]
 
 
 @dataclass(frozen=True)
@@ -682,6 +682,24 @@ def _solve_sub(fa, gas, lo, size, starts, method):
     return lo + t0 * size
 
 
+def check_options(opts) -> None:
+    """Raise a one-line CrossgaugeError naming the first MAMOptions value out of range
+    (checked before any evaluation: by minimize_mam, and by the problem file's loader)."""
+    if not isinstance(opts, MAMOptions):
+        raise CrossgaugeError("options must be a MAMOptions; build one with MAMOptions(max_evals=...)")
+    for fo in opts.forms:
+        if fo not in FORMS:
+            raise CrossgaugeError(f"unknown approximation form {fo!r} in MAMOptions.forms; use names from {FORMS}")
+    if opts.fun_estimate not in ("fit", "evaluated"):
+        raise CrossgaugeError(f"MAMOptions.fun_estimate {opts.fun_estimate!r}: use 'fit' or 'evaluated'")
+    if not (isinstance(opts.noise_margin, (int, float)) and opts.noise_margin >= 0):
+        raise CrossgaugeError(f"MAMOptions.noise_margin {opts.noise_margin!r}: give a number >= 0 (sigmas)")
+    if not (isinstance(opts.reuse_error, (int, float)) and opts.reuse_error >= 0):
+        raise CrossgaugeError(f"MAMOptions.reuse_error {opts.reuse_error!r}: give a number >= 0 (0: no re-use)")
+    if not (isinstance(opts.fit_grow, (int, float)) and opts.fit_grow >= 1):
+        raise CrossgaugeError(f"MAMOptions.fit_grow {opts.fit_grow!r}: give a number >= 1 (1: no growth)")
+
+
 def minimize_mam(
     fun: Callable[[np.ndarray], float],
     x0: Sequence[float],
@@ -733,21 +751,9 @@ def minimize_mam(
     Returns a :class:`MAMResult` (status codes in :data:`STATUS`).
     """
     opts = options if options is not None else MAMOptions()
-    if not isinstance(opts, MAMOptions):
-        raise CrossgaugeError("options must be a MAMOptions; build one with MAMOptions(max_evals=...)")
+    check_options(opts)
     if not callable(fun):
         raise CrossgaugeError("fun must be callable x -> float; pass a function")
-    for fo in opts.forms:
-        if fo not in FORMS:
-            raise CrossgaugeError(f"unknown approximation form {fo!r} in MAMOptions.forms; use names from {FORMS}")
-    if opts.fun_estimate not in ("fit", "evaluated"):
-        raise CrossgaugeError(f"MAMOptions.fun_estimate {opts.fun_estimate!r}: use 'fit' or 'evaluated'")
-    if not (isinstance(opts.noise_margin, (int, float)) and opts.noise_margin >= 0):
-        raise CrossgaugeError(f"MAMOptions.noise_margin {opts.noise_margin!r}: give a number >= 0 (sigmas)")
-    if not (isinstance(opts.reuse_error, (int, float)) and opts.reuse_error >= 0):
-        raise CrossgaugeError(f"MAMOptions.reuse_error {opts.reuse_error!r}: give a number >= 0 (0: no re-use)")
-    if not (isinstance(opts.fit_grow, (int, float)) and opts.fit_grow >= 1):
-        raise CrossgaugeError(f"MAMOptions.fit_grow {opts.fit_grow!r}: give a number >= 1 (1: no growth)")
     if resume and history is None:
         raise CrossgaugeError("resume=True needs history=<path of the JSON-lines file>; pass history")
     x0, lb, ub = _check_inputs(x0, bounds)
