@@ -227,6 +227,8 @@ def _write_problem(tmp_path, edit=None, text=None):
     # in range, not only of the right type: refused when the file is read, before any evaluation
     ([('noise_margin = 0.0', 'noise_margin = -1.0')], "noise_margin"),
     ([('noise_margin = 0.0', 'noise_margin = 0.0\nfit_grow = 0.5')], "fit_grow"),
+    ([('method = "mam"', 'method = "cobyla"'), ('noise_margin = 0.0', 'noise_margin = -1.0')],
+     "noise_margin"),  # `optimise --method mam` would run this [mam] table
 ])
 def test_problem_file_errors_are_one_line(tmp_path, edit, words):
     from crossgauge.optimise.crossing import load_problem

@@ -131,13 +131,15 @@ class MAMOptions:
     fitted and counted instead of new plan points: after a shrink or a move the 3-box
     region often held 5-7 of the 17 points the cantilever's plan wants, and 10 new points
     were evaluated where the forms (multiplicative stresses and deflection) were known to
-    predict well. 1: no growth (the old path, bit-identical). Why 1, not 4
-    (bench/bench_optimisers.py 'MAM-grow', evaluations to 1 %, seeds 0-9): 4 takes the
-    noisy cantilever 10-D from a median of 70 to 52 (seeds 0-2: 68/71/64 -> 52/60/55;
-    fit_grow 2: 59, 8: 58; with reuse_error 0.5 as well 41, but Hartmann-6 42 -> 46) and the welded beam 1e-2 from 5 of 10 seeds reached to 6 (median 68),
-    leaves Hartmann-6, Rosen-Suzuki 1e-2 and the reciprocal sum unchanged (medians 42,
-    18, 18), but makes the welded beam 1e-3 slower in 4 of 10 seeds by 1-4 evaluations
-    (median 20 -> 22, seed 2 18 -> 22): a trade-off, not a free gain, so it is opt-in.
+    predict well. 1: no growth (the old path, bit-identical). Why 1, not 4 (evaluations
+    to 1 % as bench/bench_optimisers.py measures them, seeds 0-9; the bench's own seeds
+    0-2 and its 'MAM-grow' column in brackets): 4 takes the noisy cantilever 10-D from a
+    median of 70 to 52 (68/71/64 -> 52/60/55; fit_grow 2: 59, 8: 58; with reuse_error 0.5
+    as well 41, but Hartmann-6 42 -> 46), the welded beam 1e-2 from 5 of 10 seeds reached
+    to 6 (median 68), leaves Hartmann-6, Rosen-Suzuki 1e-2 and the reciprocal sum
+    unchanged (medians 42, 18, 18), but makes the welded beam 1e-3 slower in 4 of 10 seeds
+    by 1-4 evaluations (median 20 -> 22, seed 2 18 -> 22): a trade-off, not a free gain,
+    so it is opt-in.
     With n <= quadratic_plan_max_n there is no re-use, hence no growth."""
     max_fit_points: int | None = None
     """Fit on at most this many fit-region points nearest to the best (None: max(8, 4(n+1)))."""

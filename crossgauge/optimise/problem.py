@@ -275,14 +275,15 @@ def load_problem(path) -> CrossingProblem:
     method = d.get("method", DEFAULT_METHOD)
     if not isinstance(method, str) or method.lower() not in METHODS:
         _err(src, f"method = {method!r}: use one of {', '.join(METHODS)}")
-    if method.lower() == "mam":  # a value out of range fails here, not after the first evaluation
-        from crossgauge.optimise.mam import check_options
-        from crossgauge.optimise.methods import method_options
+    # [mam] values out of range fail here, not after the first evaluation (also under
+    # another method: `optimise --method mam` runs the file's [mam] table)
+    from crossgauge.optimise.mam import check_options
+    from crossgauge.optimise.methods import method_options
 
-        try:
-            check_options(method_options("mam", mam))
-        except CrossgaugeError as e:
-            _err(src, f"[mam] {e}")
+    try:
+        check_options(method_options("mam", mam))
+    except CrossgaugeError as e:
+        _err(src, f"[mam] {e}")
     gd = d.get("grid", {})
     _keys(gd, set(TableGrid.__dataclass_fields__), src, "grid")
     grid = TableGrid(**{k: _num(gd, k, src, "grid", default=getattr(TableGrid, k), lo=-5000.0, hi=5000.0)
