@@ -55,6 +55,7 @@ from __future__ import annotations
 import gzip
 import io
 import re
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -217,13 +218,19 @@ def _read_csv(path: Path) -> Recording:
             if header is None:
                 raise RecordingError(f"recording {path}: no column header: start the data with "
                                      f"t_s,{','.join(CHANNELS)}")
-            data = np.loadtxt(f, delimiter=",", ndmin=2, dtype=np.float64, comments="#")
+            with warnings.catch_warnings():  # a header without rows is refused below, in one line
+                warnings.simplefilter("ignore", UserWarning)
+                data = np.loadtxt(f, delimiter=",", ndmin=2, dtype=np.float64, comments="#")
+    except RecordingError:
+        raise
     except (OSError, EOFError, UnicodeDecodeError, gzip.BadGzipFile) as err:
         raise RecordingError(f"recording {path}: cannot read ({err}): give a CSV impact "
                              f"recording") from None
     except ValueError as err:
+        # numpy's own advice after ';' (usecols) is not the user's fix
+        why = str(err).splitlines()[0].split(";")[0]
         raise RecordingError(f"recording {path}: a data row is not {len(header)} numbers "
-                             f"({str(err).splitlines()[0]}): check the file") from None
+                             f"({why}): check the file") from None
     if data.size == 0:
         data = np.zeros((0, len(header)))
     if data.shape[1] != len(header):
@@ -246,16 +253,15 @@ def _read_csv(path: Path) -> Recording:
             raise RecordingError(f"{where}: t_s does not increase: give times in seconds, in order")
         if rate is None:
             rate = 1.0 / step
+        if abs(step * rate - 1.0) > 0.01:  # checked first: every step would read as a repeat
+            raise RecordingError(f"{where}: t_s steps of {step * 1e6:.2f} µs disagree with "
+                                 f"sample_rate_hz {rate:g}: correct one of them")
         # a jump of more than 1.5 periods starts a segment (a triggered DAQ's next train)
         breaks = np.flatnonzero(dt > 1.5 / rate) + 1
         bad = np.flatnonzero(dt < 0.5 / rate)
         if len(bad):
             raise RecordingError(f"{where}: t_s steps back or repeats at t = {t[bad[0]]:.6f} s: "
                                  f"give one row per sample, in time order")
-        inside = np.delete(dt, breaks - 1)
-        if len(inside) and abs(float(np.median(inside)) * rate - 1.0) > 0.01:
-            raise RecordingError(f"{where}: t_s steps of {np.median(inside) * 1e6:.2f} µs disagree with "
-                                 f"sample_rate_hz {rate:g}: correct one of them")
     else:
         breaks = np.zeros(0, dtype=int)
     bounds = [0, *breaks.tolist(), len(data)]
@@ -297,6 +303,14 @@ def _read_tdms(path: Path) -> Recording:
     from nptdms import TdmsFile
 
     where = f"recording {path}"
+    try:
+        with open(path, "rb") as fh:
+            lead = fh.read(4)
+    except OSError as err:
+        raise RecordingError(f"{where}: cannot read ({err}): give an NI TDMS file") from None
+    if lead != b"TDSm":  # every TDMS segment starts with this tag (NI's file format)
+        raise RecordingError(f"{where}: not a TDMS file (it does not start with NI's TDSm "
+                             f"tag): give an NI TDMS file, or name the file after its format")
     try:
         f = TdmsFile.read(str(path))
     except Exception as err:  # npTDMS raises ValueError, KeyError, struct.error, ...
