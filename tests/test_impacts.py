@@ -11,6 +11,7 @@ analysis looked at the recording.
 from __future__ import annotations
 
 import json
+import warnings
 
 import numpy as np
 import pytest
@@ -132,11 +133,26 @@ def test_our_writers_round_trip_segments(tmp_path, small):
     ("# sample_rate_hz=10000\n# sensor_spacing_mm=1000\nt_s,accel_z_ms2,sensor1,sensor2\n0,0,0,0\n", "sensor_to_tp_mm"),
     ("# sample_rate_hz=1000\n# sensor_spacing_mm=1000\n# sensor_to_tp_mm=1\naccel_z_ms2,sensor1,sensor2\n0,0,0\n", "5-50 kHz"),
     ("# sample_rate_hz=10000\n# sensor_spacing_mm=1000\n# sensor_to_tp_mm=1\naccel_z_ms2,sensor1,sensor2\n0,x,0\n", "numbers"),
+    ("", "no column header"),
+    ("# only a comment\n\n", "no column header"),
+    ("# sample_rate_hz=10000\n# sensor_spacing_mm=1000\n# sensor_to_tp_mm=1\naccel_z_ms2,sensor1,sensor2\n", "no samples"),
+    # 5 kHz steps under a 2 kHz header: the disagreement, not "steps back" at every row
+    ("# sample_rate_hz=2000\n# sensor_spacing_mm=1000\n# sensor_to_tp_mm=1\nt_s,accel_z_ms2,sensor1,sensor2\n"
+     + "".join(f"{k * 2e-4:.4f},0,0,0\n" for k in range(10)), "disagree with sample_rate_hz 2000"),
 ])
 def test_bad_csv_names_the_problem(tmp_path, body, word):
     p = tmp_path / "bad.csv"
     p.write_text(body)
-    with pytest.raises(RecordingError, match=word):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # numpy's own warnings are not the user's message
+        with pytest.raises(RecordingError, match=word):
+            read_recording(p)
+
+
+def test_a_file_that_is_not_tdms_is_named_so(tmp_path):
+    p = tmp_path / "r.tdms"
+    p.write_bytes(b"not a tdms file")
+    with pytest.raises(RecordingError, match="not a TDMS file"):
         read_recording(p)
 
 
@@ -177,6 +193,32 @@ def test_missing_and_doubled_pulses_are_reported_and_the_wheels_kept():
     assert w.pulses == {"sensor1": 8, "sensor2": 8}  # 8 wheels, one missing and one doubled each
     assert np.abs(w.x_mm - x).max() < 20.0
     assert np.abs(w.speed_kmh / v - 1).max() < 0.01
+
+
+def test_pulses_missing_on_opposite_sensors_of_neighbours_are_two_wheels():
+    """Wheel 4's sensor-2 pulse and wheel 5's sensor-1 pulse missing: wheel 4's sensor 1
+    and wheel 5's sensor 2 are not one wheel (its lag would be an axle spacing longer, a
+    speed of ~40 km/h in a 140 km/h train) but two, each missing a pulse."""
+    rec, x, v = analytic(drop={(2, 4), (1, 5)}, seed=9)
+    w = detect_wheels(rec)
+    assert len(w) == 8 and list(w.axle) == list(range(1, 9))
+    assert "missing at sensor 2" in w.flag[4] and "missing at sensor 1" in w.flag[5]
+    assert sorted((a["kind"], a["sensor"]) for a in w.anomalies) == [("missing pulse", 1), ("missing pulse", 2)]
+    assert not w.trains[0]["speed_change"]
+    assert np.abs(w.x_mm - x).max() < 20.0
+    assert np.abs(w.speed_kmh / v - 1).max() < 0.01
+
+
+def test_a_wheel_missed_by_both_sensors_leaves_its_bogie_partner_reported():
+    """Wheel 4 (0-based 3, 21.5 m) loses both pulses: 7 wheels, and wheel 3 (19 m), the
+    other axle of its bogie, is reported as without a partner; no other axle is."""
+    rec, x, v = analytic(drop={(1, 3), (2, 3)}, seed=10)
+    w = detect_wheels(rec)
+    assert len(w) == 7
+    alone = [a for a in w.anomalies if a["kind"] == "axle without a bogie partner"]
+    assert len(alone) == 1 and alone[0]["t_s"] == pytest.approx(w.t_sensor2_s[2])
+    assert len(w.anomalies) == 1
+    assert not detect_wheels(rec, DetectOptions(bogie_wheelbase_m=0.0)).anomalies
 
 
 def test_train_in_the_trailing_direction_is_flagged():

@@ -15,7 +15,9 @@ Each wheel passes sensor 1, then sensor 2 (``sensor_spacing_mm`` further), then 
    passenger and freight bogies), so the pulses alternate 1, 2, 1, 2: a sensor-1 pulse and
    the next sensor-2 pulse before the next sensor-1 pulse are one wheel, if the lag gives a
    speed within ``speed_range_kmh``. Speed v = spacing / lag.
-3. **Missing and doubled pulses.** Two pulses of one sensor closer together than
+3. **Missing and doubled pulses.** A pair whose lag is far longer than its neighbours'
+   (``cross_pair_ratio``) joins two wheels' pulses, each wheel missing one: both are
+   unpaired. Two pulses of one sensor closer together than
    ``doubled_fraction`` of the local sensor-to-sensor lag cannot be two wheels (two wheels
    are at least an axle spacing apart, longer than the sensor spacing): the later is a
    doubled pulse (a bounce, a second flange peak) and is dropped. A pulse with no partner
@@ -29,7 +31,9 @@ Each wheel passes sensor 1, then sensor 2 (``sensor_spacing_mm`` further), then 
    belong to different trains (the longest gap inside a train, between the bogies of one
    coach, is under 20 m); axles are numbered from 1 in each train. A train whose wheels'
    speeds span more than ``speed_change_tol`` of their median changed speed over the
-   sensors (braking, accelerating); it is flagged.
+   sensors (braking, accelerating); it is flagged. An axle with no other of its train
+   within ``bogie_wheelbase_m`` is reported as without a bogie partner: a wheel both
+   sensors missed leaves its bogie partner alone (or the train has two-axle wagons).
 5. **Impact.** The vertical acceleration is band-pass filtered (``band_hz``, zero-phase
    Butterworth: no delay, so no shift of the located peak; the low edge removes gravity
    and drift, a notch the mains, the high edge the single-sample spikes of interference). In the
@@ -80,8 +84,17 @@ class DetectOptions:
     speed_range_kmh: tuple = (2.0, 400.0)
     #: m, a gap between wheels longer than this separates trains.
     train_gap_m: float = 40.0
+    #: m, the longest bogie wheelbase (passenger bogies 2.5-2.8 m, Y25 freight 1.8 m,
+    #: locomotives 2.6-3.0 m; the nearest axles of two coupled cars are 5 m or more apart):
+    #: an axle with no other within it is reported (its partner missed by both sensors,
+    #: or a two-axle wagon). 0: not checked.
+    bogie_wheelbase_m: float = 3.5
     #: same-sensor pulses closer than this share of the sensor-to-sensor lag are one wheel.
     doubled_fraction: float = 0.5
+    #: a pair whose lag exceeds this many times its neighbours' is two wheels' pulses
+    #: (`_cross_paired`): 1.8 sits between a train's axle-to-axle speed change (< 1 %) and
+    #: the more than 2 times of a cross pairing.
+    cross_pair_ratio: float = 1.8
     #: ms, shorter pulses are interference: a wheel at 400 km/h over the ~60 mm long field of
     #: an inductive wheel sensor gives 0.5 ms.
     min_pulse_ms: float = 0.3
@@ -199,6 +212,24 @@ def _doubled(t: np.ndarray, lag_at) -> np.ndarray:
     return bad
 
 
+def _cross_paired(lags: np.ndarray, ratio: float) -> np.ndarray:
+    """Boolean mask of pairs whose lag is more than `ratio` times the median lag of the
+    (up to) two pairs on each side: one wheel's sensor-1 pulse taken with the next wheel's
+    sensor-2 pulse, when the pulses between (its sensor 2, the next wheel's sensor 1) are
+    both missing. Such a lag is longer by an axle spacing's travel, so more than twice a
+    true lag (the setup's condition: the sensors closer together than the shortest axle
+    spacing), while neighbouring axles' speeds differ by well under 1 %."""
+    n = len(lags)
+    bad = np.zeros(n, bool)
+    if n < 3:
+        return bad
+    pad = np.concatenate([np.full(2, np.nan), lags, np.full(2, np.nan)])
+    near = np.stack([pad[k:k + n] for k in (0, 1, 3, 4)], axis=1)  # two each side, not itself
+    with np.errstate(all="ignore"):
+        ref = np.nanmedian(near, axis=1)
+    return lags > ratio * ref
+
+
 def _wheel_times(t1, t2, spacing_mm, opt: DetectOptions, t_end: float):
     """(t_sensor1, t_sensor2, speed_kmh, flags, anomalies) over one segment (module
     docstring, steps 2-3). Times s."""
@@ -220,6 +251,8 @@ def _wheel_times(t1, t2, spacing_mm, opt: DetectOptions, t_end: float):
         anomalies += [{"kind": "doubled pulse", "sensor": sensor, "t_s": float(x)} for x in t[d]]
     t1, t2 = t1[~d1], t2[~d2]
     i1, i2 = _pair(t1, t2, lag_lo, lag_hi)
+    cross = _cross_paired(t2[i2] - t1[i1], opt.cross_pair_ratio)
+    i1, i2 = i1[~cross], i2[~cross]
     if not len(i1):
         return None
     mid = 0.5 * (t1[i1] + t2[i2])
@@ -316,8 +349,9 @@ def _segment_wheels(seg: Segment, rec: Recording, opt: DetectOptions):
 
 
 def _trains(w: dict, segment_of: np.ndarray, opt: DetectOptions):
-    """Train number and axle number per wheel, the per-train summaries, and the flags of
-    trains that changed speed (module docstring, step 4)."""
+    """Train number and axle number per wheel, the per-train summaries, the flags of
+    trains that changed speed and the axles without a bogie partner (module docstring,
+    step 4)."""
     n = len(w["t_tp_s"])
     gap_m = np.diff(w["t_sensor2_s"]) * np.minimum(w["speed_kmh"][1:], w["speed_kmh"][:-1]) / 3.6
     new = np.ones(n, bool)
@@ -325,6 +359,15 @@ def _trains(w: dict, segment_of: np.ndarray, opt: DetectOptions):
     train = np.cumsum(new)
     first = np.flatnonzero(new)
     axle = np.arange(n) - first[train - 1] + 1
+    # an axle with no other of its train within a bogie's wheelbase: its partner's pulses
+    # are likely missing at both sensors
+    alone = np.zeros(n, bool)
+    if opt.bogie_wheelbase_m > 0:
+        near = np.zeros(n + 1, bool)  # near[i]: wheels i-1 and i are one bogie's
+        near[1:-1] = ~new[1:] & (gap_m <= opt.bogie_wheelbase_m)
+        alone = ~near[:-1] & ~near[1:]
+    unpartnered = [{"kind": "axle without a bogie partner", "sensor": 0, "t_s": float(t)}
+                   for t in w["t_sensor2_s"][alone]]
     trains = []
     for k, (a, b) in enumerate(zip(first, [*first[1:], n])):
         sp = w["speed_kmh"][a:b]
@@ -341,7 +384,7 @@ def _trains(w: dict, segment_of: np.ndarray, opt: DetectOptions):
                        "speed_last_kmh": float(sp[-1]), "speed_spread": spread,
                        "speed_change": bool(changed),
                        "located": int(np.count_nonzero(np.isfinite(x)))})
-    return train, axle, trains
+    return train, axle, trains, unpartnered
 
 
 def detect_wheels(rec: Recording, options: DetectOptions | None = None) -> Wheels:
@@ -364,8 +407,9 @@ def detect_wheels(rec: Recording, options: DetectOptions | None = None) -> Wheel
             f"{rec.sensor_spacing_mm:g} mm; check the sensor channels and sensor_spacing_mm")
     w = {k: np.concatenate([p[k] for p in parts]) for k in parts[0] if k not in ("flag", "anomalies", "pulses")}
     w["flag"] = [f for p in parts for f in p["flag"]]
-    anomalies = sorted((a for p in parts for a in p["anomalies"]), key=lambda a: (a["t_s"], a["sensor"]))
-    train, axle, trains = _trains(w, np.concatenate(seg_ids), opt)
+    anomalies = [a for p in parts for a in p["anomalies"]]
+    train, axle, trains, unpartnered = _trains(w, np.concatenate(seg_ids), opt)
+    anomalies = sorted(anomalies + unpartnered, key=lambda a: (a["t_s"], a["sensor"]))
     return Wheels(train=train, axle=axle, anomalies=anomalies, trains=trains, pulses=pulses, **w)
 
 

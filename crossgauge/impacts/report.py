@@ -220,7 +220,7 @@ def _page(report, images) -> str:
                            f"{100 * t['speed_spread']:.2f} %",
                            "CHANGED SPEED" if t["speed_change"] else "steady"])
         for a in r["anomalies"]:
-            anomalies.append([r["file"], f"{a['t_s']:.4f}", a["kind"], a["sensor"]])
+            anomalies.append([r["file"], f"{a['t_s']:.4f}", a["kind"], a["sensor"] or "-"])
     imgs = "".join(f'<h2>{e(h)}</h2><img alt="{e(n)}" src="data:image/png;base64,'
                    f'{base64.b64encode(d).decode()}">' for n, h, d in images)
     anom = (_table(["recording", "t (s)", "kind", "sensor"], anomalies) if anomalies else
