@@ -27,7 +27,7 @@ LONG = "n" * 256  # one byte over NAME_MAX (255) of ext4, xfs, btrfs, tmpfs
 
 # (arguments, a word the message must contain). In the working folder: afile (a file),
 # adir/ (an empty folder), existing/ (a folder holding a user's notes.txt), existing.stl,
-# empty.ply (an empty scan).
+# mine.json and plots/other_convergence.png (a user's files), empty.ply (an empty scan).
 CASES = [
     # model
     (["model", REF, "-o", "/proc/crossing.stl"], "/proc"),
@@ -150,6 +150,9 @@ CASES = [
     (["optimise", str(REPO / "optimisation" / "opt1.toml"), "-o", "/proc/opt.json"], "/proc"),
     (["optimise", str(REPO / "optimisation" / "opt1.toml"), "-o", "opt.txt"], ".json"),
     (["optimise", str(REPO / "optimisation" / "opt1.toml"), "-o", "afile/opt.json"], "is a file"),
+    # a user's file where the optimum or a plot would go: refused before any evaluation
+    (["optimise", str(REPO / "optimisation" / "opt1.toml"), "-o", "mine.json"], "--force"),
+    (["optimise", str(REPO / "optimisation" / "opt1.toml"), "-o", "other.json"], "other_convergence.png"),
     # a fresh clone: the shipped optimum's history exists; the CLI says how to go on
     (["optimise", str(REPO / "optimisation" / "opt1.toml")], "--force"),
     # robustness
@@ -225,6 +228,9 @@ def workspace(tmp_path, monkeypatch):
     (tmp_path / "existing").mkdir()
     (tmp_path / "existing" / "notes.txt").write_text("crew notes\n")
     (tmp_path / "existing.stl").write_text("solid user\nendsolid user\n")
+    (tmp_path / "mine.json").write_text('{"my": "notes"}\n')  # a user's file named like an output
+    (tmp_path / "plots").mkdir()
+    (tmp_path / "plots" / "other_convergence.png").write_bytes(b"a user's picture")
     (tmp_path / "empty.ply").write_bytes(b"")
     monkeypatch.chdir(tmp_path)
     monkeypatch.setenv("CROSSGAUGE_CACHE", str(tmp_path / "cache"))

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from crossgauge.errors import CrossgaugeError
+from crossgauge.errors import CrossgaugeError, OutputExistsError
 from crossgauge import _json as stable_json
 from crossgauge.optimise.evaluation import (_MEMO, CrossingObjective, _parent_design, _simulate_case,  # noqa: F401
                                             candidate_design, design_tables, evaluate_design, geometry_hash,
@@ -68,7 +68,7 @@ def optimise_problem(problem_path, output_json=None, workers=None, scheduler=Non
     [mam] table's max_evals, seed, x_resolution and feas_tol apply to every method.
     Returns the summary dict (also written as JSON).
     """
-    from crossgauge._io import atomic_write_text
+    from crossgauge._io import atomic_write_text, check_writable_place
     from crossgauge.geometry import design_from_dict, load_design
     from crossgauge.optimise import make_executor
     from crossgauge.optimise.methods import _check_method, method_options, minimize
@@ -82,6 +82,18 @@ def optimise_problem(problem_path, output_json=None, workers=None, scheduler=Non
     if hist.exists() and not resume and not force:  # before the reference simulations
         raise CrossgaugeError(f"{hist} holds an earlier run: add --resume to continue it or --force to "
                               "start afresh (or choose another -o)")
+    # the run's own files (plots/profiles.png is the folder's shared figure, redrawn by
+    # every run there): without --force or --resume none may exist, a user's file included
+    own = [out, plots / f"{out.stem}_convergence.png", plots / f"{out.stem}_summary.json",
+           *(plots / f"{out.stem}_{w}_{v:g}.png" for w, v in prob.cases)]
+    taken = [f for f in own if f.exists()]
+    if taken and not resume and not force:
+        raise OutputExistsError(f"{taken[0]} already exists: choose another -o or add --force to "
+                                "replace this run's files")
+    if plots.exists() and not plots.is_dir():
+        raise OutputExistsError(f"{plots} is a file, but the plots go into a folder of that name: "
+                                "move it away or choose another -o")
+    check_writable_place(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     ref_design = load_design(prob.reference_design)
