@@ -27,7 +27,8 @@ LONG = "n" * 256  # one byte over NAME_MAX (255) of ext4, xfs, btrfs, tmpfs
 
 # (arguments, a word the message must contain). In the working folder: afile (a file),
 # adir/ (an empty folder), existing/ (a folder holding a user's notes.txt), existing.stl,
-# mine.json and plots/other_convergence.png (a user's files), empty.ply (an empty scan).
+# mine.json and plots/other_convergence.png (a user's files), empty.ply (an empty scan),
+# binary.toml/.csv (not text), points.csv and point_wheel.csv (degenerate profiles).
 CASES = [
     # model
     (["model", REF, "-o", "/proc/crossing.stl"], "/proc"),
@@ -150,6 +151,13 @@ CASES = [
     (["optimise", str(REPO / "optimisation" / "opt1.toml"), "-o", "/proc/opt.json"], "/proc"),
     (["optimise", str(REPO / "optimisation" / "opt1.toml"), "-o", "opt.txt"], ".json"),
     (["optimise", str(REPO / "optimisation" / "opt1.toml"), "-o", "afile/opt.json"], "is a file"),
+    # not text, degenerate geometry
+    (["make-templates", REF, "--device", "binary.toml", "-o", "t"], "UTF-8"),
+    (["simulate", REF, "--irregularity", "binary.csv", "-o", "s"], "UTF-8"),
+    (["model", "points.csv", "-o", "p.stl"], "spans 0 mm"),
+    (["simulate", "points.csv", "-o", "s"], "spans 0 mm"),
+    (["simulate", REF, "--wheel", "point_wheel.csv", "-o", "s"], "taping line"),
+    (["contact", "--rail", REF, "--wheel", "point_wheel.csv"], "taping line"),
     # a user's file where the optimum or a plot would go: refused before any evaluation
     (["optimise", str(REPO / "optimisation" / "opt1.toml"), "-o", "mine.json"], "--force"),
     (["optimise", str(REPO / "optimisation" / "opt1.toml"), "-o", "other.json"], "other_convergence.png"),
@@ -229,6 +237,11 @@ def workspace(tmp_path, monkeypatch):
     (tmp_path / "existing" / "notes.txt").write_text("crew notes\n")
     (tmp_path / "existing.stl").write_text("solid user\nendsolid user\n")
     (tmp_path / "mine.json").write_text('{"my": "notes"}\n')  # a user's file named like an output
+    (tmp_path / "binary.toml").write_bytes(bytes(range(128, 256)))  # not text at all
+    (tmp_path / "binary.csv").write_bytes(bytes(range(128, 256)))
+    # a slice set whose slices are points, and a "wheel" that is one point
+    (tmp_path / "points.csv").write_text("x_mm,y_mm,z_mm\n0,0,0\n0,0,0\n0,0,0\n10,0,0\n10,0,0\n10,0,0\n")
+    (tmp_path / "point_wheel.csv").write_text("s_mm,f_mm\n0,0\n0,0\n0,0\n")
     (tmp_path / "plots").mkdir()
     (tmp_path / "plots" / "other_convergence.png").write_bytes(b"a user's picture")
     (tmp_path / "empty.ply").write_bytes(b"")

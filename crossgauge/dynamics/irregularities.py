@@ -92,27 +92,31 @@ def read_irregularity_csv(path, rail: str | None = None) -> Irregularity:
     p = Path(path)
     if not p.is_file():
         raise IrregularityError(f"irregularity file {p} not found: give a CSV with x_mm,dz_mm or x_mm,dy_mm")
+    try:
+        text = p.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise IrregularityError(f"{p}: not UTF-8 text: give a CSV with x_mm,dz_mm or x_mm,dy_mm") from None
     rows = []
     header = None
-    with p.open(newline="", encoding="utf-8") as fh:
-        for n, rec in enumerate(csv.reader(fh), start=1):
-            if not rec or not "".join(rec).strip() or rec[0].strip().startswith("#"):
-                continue
-            if header is None:
-                header = [c.strip().lower() for c in rec]
-                if header not in (["x_mm", "dz_mm"], ["x_mm", "dy_mm"]):
-                    raise IrregularityError(
-                        f"{p}:{n}: header {','.join(rec)!r}: the first line must be x_mm,dz_mm or x_mm,dy_mm")
-                continue
-            if len(rec) != 2:
-                raise IrregularityError(f"{p}:{n}: expected 2 columns, got {len(rec)}: write x_mm,offset_mm")
-            try:
-                xv, dv = float(rec[0]), float(rec[1])
-            except ValueError:
-                raise IrregularityError(f"{p}:{n}: {','.join(rec)!r} is not two numbers: fix the row") from None
-            if not (math.isfinite(xv) and math.isfinite(dv)):
-                raise IrregularityError(f"{p}:{n}: non-finite value: give finite numbers")
-            rows.append((xv, dv))
+    # (read whole above: a binary file fails in one line, not half way through the rows)
+    for n, rec in enumerate(csv.reader(text.splitlines()), start=1):
+        if not rec or not "".join(rec).strip() or rec[0].strip().startswith("#"):
+            continue
+        if header is None:
+            header = [c.strip().lower() for c in rec]
+            if header not in (["x_mm", "dz_mm"], ["x_mm", "dy_mm"]):
+                raise IrregularityError(
+                    f"{p}:{n}: header {','.join(rec)!r}: the first line must be x_mm,dz_mm or x_mm,dy_mm")
+            continue
+        if len(rec) != 2:
+            raise IrregularityError(f"{p}:{n}: expected 2 columns, got {len(rec)}: write x_mm,offset_mm")
+        try:
+            xv, dv = float(rec[0]), float(rec[1])
+        except ValueError:
+            raise IrregularityError(f"{p}:{n}: {','.join(rec)!r} is not two numbers: fix the row") from None
+        if not (math.isfinite(xv) and math.isfinite(dv)):
+            raise IrregularityError(f"{p}:{n}: non-finite value: give finite numbers")
+        rows.append((xv, dv))
     if header is None or len(rows) < 2:
         raise IrregularityError(f"{p}: needs a header and at least 2 rows: add data rows")
     x = np.array([r[0] for r in rows])

@@ -371,7 +371,7 @@ def _profile_label(entry: str) -> str:
 
 def measured_wheel(entry: str):
     """The wheel Profile of a wheel_profiles entry (a file, or S1002 / HIT-standin),
-    checked: it spans the taping line and has a flange of MIN_FLANGE_HEIGHT_MM or more
+    checked: it spans the taping line (wheel_profile) and has a flange of MIN_FLANGE_HEIGHT_MM or more
     on its flange side (S < 0). A file's profile is named by its file name and the first
     12 hex digits of the SHA-256 of its points, so that simulate's contact-table cache
     (keyed by the wheel's name) never reuses the table of another or an edited file."""
@@ -399,12 +399,7 @@ def measured_wheel(entry: str):
     if path.suffix.lower() == ".prw" and rail:
         raise CrossgaugeError(f"wheel profile {entry}: a SIMPACK rail profile (header type = 0): "
                               "give a wheel profile (type = 1)")
-    lo, hi = p.y_range
-    if not lo < 0.0 < hi:
-        raise CrossgaugeError(f"wheel profile {entry}: S = {lo:.1f} ... {hi:.1f} mm does not span the "
-                              "taping line (S = 0, 70 mm from the flange back): give a profile of the "
-                              "whole wheel, flange and tread")
-    fp = flange_parameters(p)
+    fp = flange_parameters(p)  # (wheel_profile checked that it spans the taping line)
     if fp is None or not fp["sh_mm"] >= MIN_FLANGE_HEIGHT_MM:
         have = "no flange" if fp is None else f"a flange {fp['sh_mm']:.1f} mm high"
         raise CrossgaugeError(f"wheel profile {entry}: {have} above the tread (a wheel has at least "

@@ -287,7 +287,13 @@ def wheel_profile(name_or_path) -> Profile:
     p = Path(name_or_path)
     if p.suffix:
         from .readers import read_profile  # local: readers import nothing from here, keep it lazy anyway
-        return read_profile(p, kind="wheel")
+        prof = read_profile(p, kind="wheel")
+        lo, hi = prof.y_range
+        if not lo < 0.0 < hi:  # every wheel computation starts from the rolling radius at S = 0
+            raise ProfileFormatError(f"{p}: S = {lo:.1f} ... {hi:.1f} mm does not span the taping line "
+                                     "(S = 0, 70 mm from the flange back): give a profile of the whole "
+                                     "wheel, flange and tread")
+        return prof
     raise ProfileFormatError(
         f"unknown wheel profile {str(name_or_path)!r}; use S1002, HIT-standin, or a profile "
         f"file path (.prw .whl .csv ...)")

@@ -92,6 +92,10 @@ def load_device(path: str | Path) -> Device:
         raise DesignError(f"device file {p} not found: give a device TOML from templates/") from None
     except tomllib.TOMLDecodeError as err:
         raise DesignError(f"{p}: not valid TOML: {err}") from None
+    except (UnicodeDecodeError, IsADirectoryError, OSError) as err:
+        why = "not UTF-8 text" if isinstance(err, UnicodeDecodeError) else (err.strerror or str(err))
+        raise DesignError(f"{p}: cannot read the device file ({why}): give a device TOML from "
+                          "templates/") from None
     try:
         return Device.model_validate(data.get("device", data))
     except ValidationError as err:
