@@ -28,7 +28,7 @@ LONG = "n" * 256  # one byte over NAME_MAX (255) of ext4, xfs, btrfs, tmpfs
 # (arguments, a word the message must contain). In the working folder: afile (a file),
 # adir/ (an empty folder), existing/ (a folder holding a user's notes.txt), existing.stl,
 # mine.json and plots/other_convergence.png (a user's files), empty.ply (an empty scan),
-# binary.toml/.csv (not text), points.csv and point_wheel.csv (degenerate profiles).
+# binary.toml/.csv/.ply (not text), points.csv and point_wheel.csv (degenerate profiles).
 CASES = [
     # model
     (["model", REF, "-o", "/proc/crossing.stl"], "/proc"),
@@ -154,6 +154,7 @@ CASES = [
     # not text, degenerate geometry
     (["make-templates", REF, "--device", "binary.toml", "-o", "t"], "UTF-8"),
     (["simulate", REF, "--irregularity", "binary.csv", "-o", "s"], "UTF-8"),
+    (["compare", "binary.ply", "--design", REF, "-o", "c"], "not a PLY file"),
     (["model", "points.csv", "-o", "p.stl"], "spans 0 mm"),
     (["simulate", "points.csv", "-o", "s"], "spans 0 mm"),
     (["simulate", REF, "--wheel", "point_wheel.csv", "-o", "s"], "taping line"),
@@ -239,6 +240,7 @@ def workspace(tmp_path, monkeypatch):
     (tmp_path / "mine.json").write_text('{"my": "notes"}\n')  # a user's file named like an output
     (tmp_path / "binary.toml").write_bytes(bytes(range(128, 256)))  # not text at all
     (tmp_path / "binary.csv").write_bytes(bytes(range(128, 256)))
+    (tmp_path / "binary.ply").write_bytes(bytes(range(128, 256)))
     # a slice set whose slices are points, and a "wheel" that is one point
     (tmp_path / "points.csv").write_text("x_mm,y_mm,z_mm\n0,0,0\n0,0,0\n0,0,0\n10,0,0\n10,0,0\n10,0,0\n")
     (tmp_path / "point_wheel.csv").write_text("s_mm,f_mm\n0,0\n0,0\n0,0\n")

@@ -39,6 +39,16 @@ class ScanFormatError(CrossgaugeError):
     """A scan file is missing, empty, corrupt or of an unknown type."""
 
 
+
+def _loadtxt(src, **kw) -> np.ndarray:
+    """np.loadtxt without its warning for a file of no rows: an empty scan is refused
+    afterwards in one line, and the warning would come before it."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        return np.loadtxt(src, **kw)
+
 @dataclass(frozen=True)
 class Cloud:
     """A point cloud as read. points : (n, 3) float64 in the file's units; intensity :
@@ -98,7 +108,7 @@ def _read_text_points(path: Path, suf: str):
         icol = 3
     cols = (0, 1, 2) + ((icol,) if icol is not None else ())
     try:
-        arr = np.loadtxt(_io.StringIO("\n".join(rows)), delimiter=sep, ndmin=2, usecols=cols)
+        arr = _loadtxt(_io.StringIO("\n".join(rows)), delimiter=sep, ndmin=2, usecols=cols)
     except (ValueError, IndexError):
         raise ScanFormatError(
             f"{path}: rows must hold at least 3 numbers x,y,z: check the file"
@@ -136,6 +146,11 @@ def read_scan(path) -> Cloud:
         return _read_las(p)
     normals = colours = False
     inten, stored, step = None, "float64", None
+    if suf == ".ply":
+        with open(p, "rb") as fh:
+            if fh.read(3) != b"ply":  # every PLY file's first line (Turk's format)
+                raise ScanFormatError(f"{p}: not a PLY file (it does not start with 'ply'): export "
+                                      "the scan again as PLY, or name the file after its format")
     declared = _declared_points(p, suf)
     table = _read_ply(p) if suf == ".ply" else _read_pcd(p) if suf == ".pcd" else None
     if suf in (".csv", ".xyz", ".pts"):
@@ -344,7 +359,7 @@ def _read_pcd(path: Path):
             inten = rec[inten_name].astype(np.float64)
     else:
         try:
-            a = np.loadtxt(_io.StringIO(raw[start:].decode("ascii", errors="replace")), ndmin=2)
+            a = _loadtxt(_io.StringIO(raw[start:].decode("ascii", errors="replace")), ndmin=2)
         except ValueError:
             raise ScanFormatError(f"{path}: PCD rows are not numbers: export the scan again") from None
         idx = {name: i for i, name in enumerate(dt.names)}
@@ -396,7 +411,7 @@ def _read_ply(path: Path):
     start = raw.index(b"\n", start) + 1
     if fmt == "ascii":
         try:
-            a = np.loadtxt(_io.StringIO(raw[start:].decode("ascii", errors="replace")), ndmin=2,
+            a = _loadtxt(_io.StringIO(raw[start:].decode("ascii", errors="replace")), ndmin=2,
                            max_rows=n, usecols=range(len(props)))
         except ValueError:
             raise ScanFormatError(f"{path}: PLY rows are not numbers: export the scan again") from None

@@ -239,7 +239,7 @@ def register(points: np.ndarray, surf, *, init: np.ndarray | None = None,
         worst = 0.0
         for q in corners:
             J = np.hstack([-_skew(q), np.eye(3)])  # d(displacement)/d(params)
-            worst = max(worst, float(np.sqrt(np.max(np.linalg.eigvalsh(J @ cov @ J.T)))))
+            worst = max(worst, float(np.sqrt(max(np.max(np.linalg.eigvalsh(J @ cov @ J.T)), 0.0))))
         unc = worst
     except np.linalg.LinAlgError:
         pass
