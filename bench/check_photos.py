@@ -12,6 +12,9 @@ photo back with read_photo. Cases (seeds no test uses):
   b25  bench/photos_wear_b.json (a 1.5 mm dome on the diverging wing, a 0.25 mm plateau on
        the nose, a 0.45 mm x 5 mm plateau and a 0.12 mm dome on the main wing), seed 21, 25 deg
   b12  the same wear, seed 22, 12 deg
+  c25  bench/photos_wear_c.json (a 0.8 mm dome on the nose at y 16-42 mm, a 0.15 mm dome and
+       a 0.5 mm plateau on the wings, voids that run into band ends; written by a check of
+       unseen cases, not tuned on), seed 33, 25 deg
 Prints per band truth against reading (depth, width, mm) and per void class the largest
 errors; then reads one opt1 photo with templates/opt2 (another package: must be refused).
 With --cache the photos are kept there and reused (delete the folder after changing the
@@ -32,7 +35,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 CASES = {"a25": ("samples/photos/wear.json", 11, 25.0), "a0": ("samples/photos/wear.json", 12, 0.0),
-         "b25": ("bench/photos_wear_b.json", 21, 25.0), "b12": ("bench/photos_wear_b.json", 22, 12.0)}
+         "b25": ("bench/photos_wear_b.json", 21, 25.0), "b12": ("bench/photos_wear_b.json", 22, 12.0),
+         "c25": ("bench/photos_wear_c.json", 33, 25.0)}
 # void classes by true depth (mm): the bars hold for all; the shallow ones are hardest
 CLASSES = [("unworn (< 0.05)", 0.0, 0.05), ("0.05-0.10", 0.05, 0.1), ("0.10-0.30", 0.1, 0.3),
            ("0.30-0.70", 0.3, 0.7), ("0.70-1.60", 0.7, 1.6)]

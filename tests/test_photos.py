@@ -206,4 +206,30 @@ def test_void_width_is_the_full_width_at_half_depth(shape):
                   "trapezoid": (0.3 * np.clip((8.0 - np.abs(y)) / 2.0, 0.0, 1.0), 14.0),
                   "narrow": (0.25 * np.clip((1.5 - np.abs(y)) / 0.5, 0.0, 1.0), 2.5),
                   "two": (dome(-12.0, 8.0, 0.2) + dome(12.0, 6.0, 0.2), 14.0)}[shape]
-    assert _half_depth_width(y, gap, gap, float(gap.max())) == pytest.approx(width, abs=0.05)
+    assert _half_depth_width(y, gap, gap, float(gap.max()), (-30.25, 30.25)) == pytest.approx(width, abs=0.05)
+
+
+def test_a_void_running_to_a_band_end_is_as_wide_as_it_runs():
+    """A void still above half depth at the band's last profile (the profiles keep clear of
+    the step at the band's end) runs on to the band's end; a plate lifted off the whole band
+    is a void as wide as the band."""
+    from crossgauge.photos.read import _half_depth_width
+
+    y = np.linspace(1.5, 8.5, 15)  # a band 1.2..8.8 mm read from 0.3 mm inside its ends
+    ramp = 0.25 * np.clip((y - 6.0) / 3.0, 0.0, 1.0)  # half depth (of 0.25) at 7.5 mm
+    depth = float(ramp.max())
+    assert _half_depth_width(y, ramp, ramp, depth, (1.2, 8.8)) == pytest.approx(8.8 - (6.0 + 1.5 * depth / 0.25), abs=0.05)
+    lifted = np.full(len(y), 0.2)
+    assert _half_depth_width(y, lifted, lifted, 0.2, (1.2, 8.8)) == pytest.approx(7.6)
+
+
+def test_the_centred_median_keeps_a_slope_to_the_ends_and_counts_its_window():
+    from crossgauge.photos.read import _centred_median
+
+    a = np.linspace(0.0, 1.0, 9)
+    med, n = _centred_median(a, 5)
+    np.testing.assert_allclose(med, a)  # a line stays a line, ends included
+    assert list(n) == [1, 3, 5, 5, 5, 5, 5, 3, 1]
+    spike = np.zeros(9)
+    spike[4] = 1.0
+    assert _centred_median(spike, 5)[0].max() == 0.0  # one profile's outlier is taken out

@@ -55,12 +55,19 @@ from .markers import (DICTIONARY, MARKERS_PER_PLATE, PACKAGE_BASE, PACKAGE_DICTI
                       template_of)
 from .render import VOID_FLOOR_MM, band_voids
 
-COLUMN_MM = 0.5  # lateral step of the profiles: 2 per compare bin (1 mm)
+COLUMN_MM = 0.5  # lateral step of the band profiles, at most: 2 per compare bin (1 mm)
 SAMPLE_MM = 0.04  # step along a profile: a third of a pixel at 0.12 mm/px
 ABOVE_MM = 1.5  # profile from this far above the template's edge ...
 BELOW_MM = 4.0  # ... to this far below it: the deepest void read
-END_CLEAR_MM = 1.0  # band ends: the edge steps up to the bridges there; profiles keep clear
-PASS1_EVERY = 4
+# band ends: the edge steps up to a bridge there, 2 mm or more (make-templates), above the
+# profile's ABOVE_MM, so beyond the step a profile sees no plate, only the plate's level
+# dimmed, which its fitted level takes up; within a few blurs of the step the blur's share
+# beyond it shifts the edge seen by the step's slope. Band profiles keep the larger of
+# END_CLEAR_MM and END_CLEAR_SIGMAS blurs clear (at 2.5 sigma 0.6 % of the blur lies beyond)
+END_CLEAR_MM = 0.3
+END_CLEAR_SIGMAS = 2.5
+PASS1_EVERY = 4  # pass 1 (blur and backlight, which vary slowly along the plate) every 4th column ...
+PASS1_CLEAR_MM = 1.0  # ... clear of the edge's steps by this
 SMOOTH_PROFILES = 5  # running median along the edge: 2 mm at COLUMN_MM, a fifth of the narrowest void bar (10 mm)
 # a band has a void only where its smoothed squared gap exceeds VOID_K times its own
 # scatter (3 sigma: a band of ~100 profiles smoothed in fives has ~20 independent values,
@@ -357,44 +364,24 @@ def read_photo(path, manifest: dict, camera: Camera | None = None, options: Read
     if tilt > opt.max_tilt_deg:
         raise PhotoError(f"{p.name}: too oblique: the plate is seen {tilt:.0f} degrees off square "
                          f"(at most {opt.max_tilt_deg:g}): take the photo more square to the plate")
-    # profiles across the edge
+    # profiles across the edge: pass 1 (blur, backlight) every PASS1_MM along the plate,
+    # clear of its steps; pass 2 over the bands, once the blur sets their ends' clearance
     edge = np.array(t["edge_mm"], dtype=float)
     y0, y1 = edge[0, 0], edge[-1, 0]
-    ys = np.arange(np.ceil(y0 / COLUMN_MM) * COLUMN_MM + 1.0, y1 - 1.0, COLUMN_MM)
     bands = [tuple(b) for b in t["bands_mm"]]
-    in_band = np.zeros(len(ys), dtype=bool)
-    for a, b in bands:
-        in_band |= (ys >= a + END_CLEAR_MM) & (ys <= b - END_CLEAR_MM)
-    # edge height at each column; a column within END_CLEAR_MM of a step is left out
-    ze_design = _edge_height(edge, ys)
     steps = edge[1:][np.isclose(np.diff(edge[:, 0]), 0.0), 0]
-    near_step = np.zeros(len(ys), dtype=bool)
-    for s in steps:
-        near_step |= np.abs(ys - s) < END_CLEAR_MM
-    ys, ze_design, in_band = ys[~near_step], ze_design[~near_step], in_band[~near_step]
-    zoff = np.arange(ABOVE_MM, -BELOW_MM - 1e-9, -SAMPLE_MM)
-    Z = ze_design[:, None] + zoff[None, :]
-    Y = np.broadcast_to(ys[:, None], Z.shape)
-    xn, yn = _apply(H, np.column_stack([Y.ravel(), Z.ravel()]))
-    u, v = cam.distort(xn, yn)
+    grid = np.arange(np.ceil(y0 / COLUMN_MM) * COLUMN_MM + 1.0, y1 - 1.0, COLUMN_MM)
+    grid = grid[np.all(np.abs(grid[:, None] - steps[None, :]) >= PASS1_CLEAR_MM, axis=1)]
+    ys = grid[::PASS1_EVERY]
+    ze_design, Z, I = _profiles(p, gray, H, cam, edge, ys)
     mm_per_px = _scale(H, cam, ys, ze_design)
-    if not (np.isfinite(u).all() and u.min() >= 0 and v.min() >= 0 and u.max() <= gray.shape[1] - 1
-            and v.max() <= gray.shape[0] - 1):
-        raise PhotoError(f"{p.name}: the plate's working edge runs out of the frame: keep the "
-                         "whole plate and the rail under it in the photo")
-    I = cv2.remap(gray.astype(np.float32), u.reshape(Z.shape).astype(np.float32),
-                  v.reshape(Z.shape).astype(np.float32), cv2.INTER_LINEAR)
-    I = I.astype(np.float64)
-    # pass 1: sigma and the gap level from wide gaps
-    # (every PASS1_EVERY-th profile: the blur and the backlight vary slowly along the plate)
     ze0, zr0 = _first_gap(I, Z, ze_design)
-    j = np.arange(0, len(ys), PASS1_EVERY)
-    ze1, zr1, s1, c1, _, _ = _fit(I[j], Z[j], ze0[j], zr0[j], np.full((len(j), 2), 0.15))
+    ze1, zr1, s1, c1, _, _ = _fit(I, Z, ze0, zr0, np.full((len(ys), 2), 0.15))
     wide = (ze1 - zr1 > 3 * s1.sum(axis=1)) & (c1[:, 0] > c1[:, 1] + 20)  # lit, brighter than the plate
     lit = c1[:, 0] > c1[:, 1] + 20
     if wide.sum() < 5 and lit.sum() >= 5 and np.median(s1[lit, 0]) > opt.max_blur_mm:
         wide = lit  # a blur so wide that no gap reads as wide: refused as blurred below
-    elif abs(offset := float(np.median(ze1 - ze_design[j]))) > opt.max_edge_offset_mm:
+    elif abs(offset := float(np.median(ze1 - ze_design))) > opt.max_edge_offset_mm:
         _wrong_plate(p, n, offset)
     if wide.sum() < 5:
         raise PhotoError(f"{p.name}: no lit gap under the plate: put a light behind the gap "
@@ -402,8 +389,8 @@ def read_photo(path, manifest: dict, camera: Camera | None = None, options: Read
     # the photo's blur: of the plate edge where it is level (the bridges) or corrected for
     # its slope (an edge at slope s spreads sqrt(1 + s^2) times wider along a profile)
     spread = _spread_mm_per_px(H, cam, ys, ze_design, _slope(edge, ys))
-    blur = _blur_px(ys[j][wide], s1[wide, 0] / spread[j][wide])
-    sigma = float(np.median(blur(ys) * spread))
+    blur = _blur_px(ys[wide], s1[wide, 0] / spread[wide])
+    sigma = float(np.median(blur(grid) * _spread_mm_per_px(H, cam, grid, _edge_height(edge, grid), _slope(edge, grid))))
     if sigma > opt.max_blur_mm:
         raise PhotoError(f"{p.name}: too blurred: the edge is spread over {sigma:.2f} mm (sigma, "
                          f"at most {opt.max_blur_mm:g}): focus on the plate's edge, hold still")
@@ -411,20 +398,22 @@ def read_photo(path, manifest: dict, camera: Camera | None = None, options: Read
     if rms > opt.max_marker_rms_px:
         raise PhotoError(f"{p.name}: the marker corners are {rms:.1f} px off one plane (at most "
                          f"{opt.max_marker_rms_px:g}): a bent plate or a wrong calibration; check both")
-    G = np.interp(ys, ys[j][wide], _running_median(c1[wide, 0], 5))
+    yb = _band_columns(bands, max(END_CLEAR_MM, END_CLEAR_SIGMAS * sigma))
+    zb_design, Zb, Ib = _profiles(p, gray, H, cam, edge, yb)
+    G = np.interp(yb, ys[wide], _running_median(c1[wide, 0], 5))
     # pass 2: every band profile, the blur and G known. The blur of the wide gaps' edges
     # is scaled to that of the photo's contact steps (plate on rail, the commonest profile
     # in a band), measured by the contact model with its blur free over the profiles whose
     # gap reads below half the blur: a gap narrower than the blur shows only as a step
     # narrower than the blur, so the reference must be right to a few per cent
-    k = np.flatnonzero(in_band)
-    sig_m = blur(ys[k]) * spread[k]
-    ze, zr, *_ = _fit(I[k], Z[k], ze0[k], zr0[k], np.column_stack([sig_m] * 2), G=G[k])
-    _, sig_c, lev = _contact_fit(I[k], Z[k], 0.5 * (ze + zr), sig_m)
+    sig_m = blur(yb) * _spread_mm_per_px(H, cam, yb, zb_design, _slope(edge, yb))
+    ze0, zr0 = _first_gap(Ib, Zb, zb_design)
+    ze, zr, *_ = _fit(Ib, Zb, ze0, zr0, np.column_stack([sig_m] * 2), G=G)
+    _, sig_c, lev = _contact_fit(Ib, Zb, 0.5 * (ze + zr), sig_m)
     small = ze - zr < 0.5 * sig_m
     contact_blur = float(np.median(sig_c[small] / sig_m[small])) if small.sum() >= 10 else 1.0
     sig_m = sig_m * contact_blur
-    ze, zr, _, _, rms_fit, cov = _fit(I[k], Z[k], ze, zr, np.column_stack([sig_m] * 2), G=G[k], iters=6)
+    ze, zr, _, _, rms_fit, cov = _fit(Ib, Zb, ze, zr, np.column_stack([sig_m] * 2), G=G, iters=6)
     var_gap = cov[:, 0, 0] + cov[:, 1, 1] - 2 * cov[:, 0, 1]
     gap = np.clip(ze - zr, 0.0, None)
     # gaps below UNRESOLVED blurs: the signed squared gap of least residual (_signed_gap_rss),
@@ -432,12 +421,12 @@ def read_photo(path, manifest: dict, camera: Camera | None = None, options: Read
     u = gap < UNRESOLVED * sig_m
     if u.any():
         P, R = lev[u, 0], lev[u, 1]
-        kappa = np.clip((G[k][u] - P) * (G[k][u] - R) / np.maximum(P - R, 1.0) ** 2, 0.1, 10.0)
+        kappa = np.clip((G[u] - P) * (G[u] - R) / np.maximum(P - R, 1.0) ** 2, 0.1, 10.0)
         tg = np.linspace(-UNRESOLVED, UNRESOLVED, 13)
         qn = np.sign(tg) * tg ** 2  # q / sigma^2
-        rss = _signed_gap_rss(I[k][u], Z[k][u], 0.5 * (ze[u] + zr[u]), sig_m[u], G[k][u], kappa, qn)
+        rss = _signed_gap_rss(Ib[u], Zb[u], 0.5 * (ze[u] + zr[u]), sig_m[u], G[u], kappa, qn)
         gap[u] = _signed_root(_parabola_min(qn, rss)) * sig_m[u]
-    offset = float(np.median(ze - ze_design[k]))
+    offset = float(np.median(ze - zb_design))
     if abs(offset) > opt.max_edge_offset_mm:
         _wrong_plate(p, n, offset)
     if unread_package:
@@ -451,7 +440,40 @@ def read_photo(path, manifest: dict, camera: Camera | None = None, options: Read
             "camera": "calibration" if camera is not None else
             f"nominal phone camera (26 mm equivalent), k1 fitted = {cam.dist[0]:.4f}",
             "edge_offset_mm": round(offset, 4)}
-    return PhotoReading(t, ys[k], gap, sd, ze, info, H, cam)
+    return PhotoReading(t, yb, gap, sd, ze, info, H, cam)
+
+
+def _profiles(p: Path, gray, H, cam, edge: np.ndarray, ys: np.ndarray):
+    """Grey levels across the edge at plate columns ys: (design edge height (k,), plate z
+    (k, n) of the samples, grey levels (k, n)), every SAMPLE_MM from ABOVE_MM above the
+    design edge to BELOW_MM below it, through the homography and the lens model."""
+    import cv2
+
+    ze_design = _edge_height(edge, ys)
+    zoff = np.arange(ABOVE_MM, -BELOW_MM - 1e-9, -SAMPLE_MM)
+    Z = ze_design[:, None] + zoff[None, :]
+    Y = np.broadcast_to(ys[:, None], Z.shape)
+    u, v = cam.distort(*_apply(H, np.column_stack([Y.ravel(), Z.ravel()])))
+    if not (np.isfinite(u).all() and u.min() >= 0 and v.min() >= 0 and u.max() <= gray.shape[1] - 1
+            and v.max() <= gray.shape[0] - 1):
+        raise PhotoError(f"{p.name}: the plate's working edge runs out of the frame: keep the "
+                         "whole plate and the rail under it in the photo")
+    I = cv2.remap(gray.astype(np.float32), u.reshape(Z.shape).astype(np.float32),
+                  v.reshape(Z.shape).astype(np.float32), cv2.INTER_LINEAR)
+    return ze_design, Z, I.astype(np.float64)
+
+
+def _band_columns(bands, clear: float) -> np.ndarray:
+    """Profile columns (mm) over each band, from `clear` inside its start to `clear` inside
+    its end, evenly at most COLUMN_MM apart (a band narrower than 2 clear: its middle)."""
+    cols = []
+    for a, b in bands:
+        lo, hi = a + clear, b - clear
+        if hi <= lo:
+            cols.append(np.array([0.5 * (a + b)]))
+            continue
+        cols.append(np.linspace(lo, hi, int(np.ceil((hi - lo) / COLUMN_MM - 1e-9)) + 1))
+    return np.concatenate(cols)
 
 
 def _spread_mm_per_px(H, cam, ys, zs, slope) -> np.ndarray:
@@ -561,6 +583,18 @@ def _running_median(a, w):
     return median_filter(a, size=w, mode="nearest")
 
 
+def _centred_median(a: np.ndarray, w: int):
+    """Running median over w samples (w odd), its window shrunk to stay centred within a's
+    ends (1 sample at an end, 3 next to it, ...), so that a slope running to an end is not
+    bent; and each sample's window size."""
+    n, h = len(a), w // 2
+    k = np.minimum(np.minimum(np.arange(n), np.arange(n)[::-1]), h)  # half window per sample
+    pad = np.concatenate([np.full(h, np.nan), a, np.full(h, np.nan)])
+    win = np.lib.stride_tricks.sliding_window_view(pad, w)  # (n, w): a[i-h .. i+h]
+    offs = np.abs(np.arange(w) - h)[None, :]
+    return np.nanmedian(np.where(offs <= k[:, None], win, np.nan), axis=1), 2 * k + 1
+
+
 def reading_bands(reading: PhotoReading, void_k: float = VOID_K, void_floor_mm: float = VOID_FLOOR_MM) -> list[dict]:
     """Per band: void depth, its y (mm; render.band_voids on the gap smoothed by a running
     median of SMOOTH_PROFILES profiles), void width (mm, full width at half depth with each
@@ -582,17 +616,20 @@ def reading_bands(reading: PhotoReading, void_k: float = VOID_K, void_floor_mm: 
             continue
         g = reading.gap[m]
         q = g * np.abs(g)
-        smooth_q = _running_median(q, SMOOTH_PROFILES)
-        smooth = _signed_root(smooth_q)
+        smooth_q, n_win = _centred_median(q, SMOOTH_PROFILES)
+        # each sample's scatter: one profile's, over the median's efficiency for its window
+        sd_1 = 1.4826 * float(np.median(np.abs(np.diff(q)))) / np.sqrt(2)
+        sd_q = sd_1 * np.where(n_win > 1, 1.2533 / np.sqrt(n_win), 1.0)
+        # a void only where its smoothed q stands void_k of its own scatter clear of contact
+        smooth = _signed_root(np.where(smooth_q > void_k * sd_q, smooth_q, np.minimum(smooth_q, 0.0)))
         b = band_voids(reading.y[m], smooth, [(a, c)], void_floor_mm)[0]
-        sd_q = 1.4826 * float(np.median(np.abs(np.diff(q)))) / np.sqrt(2) * 1.2533 / np.sqrt(SMOOTH_PROFILES)
-        i = int(np.argmax(smooth_q))
+        i = int(np.argmax(smooth))
         depth = b["void_depth_mm"]
-        b["uncertainty_mm"] = round(max(sd_q / max(2 * depth, np.sqrt(sd_q)), float(reading.gap_sd[m][i])), 4)
-        if smooth_q[i] <= void_k * sd_q or depth < void_floor_mm:
+        b["uncertainty_mm"] = round(max(sd_q[i] / max(2 * depth, np.sqrt(sd_q[i])), float(reading.gap_sd[m][i])), 4)
+        if depth < void_floor_mm:
             b["void_depth_mm"], b["void_width_mm"] = 0.0, 0.0
         else:
-            b["void_width_mm"] = round(_half_depth_width(reading.y[m], g, smooth, depth), 3)
+            b["void_width_mm"] = round(_half_depth_width(reading.y[m], g, _signed_root(smooth_q), depth, (a, c)), 3)
         out.append(b)
     return out
 
@@ -601,9 +638,12 @@ def reading_bands(reading: PhotoReading, void_k: float = VOID_K, void_floor_mm: 
 SIDE_FIT_RANGE = (0.2, 0.8)
 
 
-def _half_depth_width(y: np.ndarray, gap: np.ndarray, smooth: np.ndarray, depth: float) -> float:
+def _half_depth_width(y: np.ndarray, gap: np.ndarray, smooth: np.ndarray, depth: float,
+                      band: tuple) -> float:
     """Band length (mm) where the gap exceeds half the void's depth, each crossing of the
-    half-depth level placed by a straight line fitted to the raw gap of that side.
+    half-depth level placed by a straight line fitted to the raw gap of that side. A run
+    still above half depth at the band's first or last profile runs on to the band's end
+    (`band`, mm): the strip the profiles keep clear of the step there is part of the band.
 
     Why: the width is where a side crosses half the depth, and there the side of a shallow
     void is gentle (a 0.14 mm dome 12 mm wide rises 0.03 mm per mm) while one profile's
@@ -619,12 +659,14 @@ def _half_depth_width(y: np.ndarray, gap: np.ndarray, smooth: np.ndarray, depth:
     # runs [start, end) of samples above half depth
     edges = np.flatnonzero(np.diff(np.concatenate(([0], above.astype(np.int8), [0]))))
     starts, ends = edges[::2], edges[1::2]
-    width = 0.0
+    width, last = 0.0, band[0]
     for i0, i1 in zip(starts, ends):
         w = max(SIDE_WINDOW[0], SIDE_WINDOW[1] * (y[i1 - 1] - y[i0]))
-        ya = y[i0] if i0 == 0 else _side_crossing(y, gap, smooth, i0, i0 - 1, half, depth, w)
-        yb = y[i1 - 1] if i1 == len(above) else _side_crossing(y, gap, smooth, i1 - 1, i1, half, depth, w)
+        ya = band[0] if i0 == 0 else _side_crossing(y, gap, smooth, i0, i0 - 1, half, depth, w)
+        yb = band[1] if i1 == len(above) else _side_crossing(y, gap, smooth, i1 - 1, i1, half, depth, w)
+        ya, yb = max(ya, last), min(yb, band[1])  # fitted sides stay in the band, runs apart
         width += max(yb - ya, 0.0)
+        last = max(last, yb)
     return float(width)
 
 
