@@ -151,6 +151,8 @@ CASES = [
     (["optimise", str(REPO / "optimisation" / "opt1.toml"), "-o", "/proc/opt.json"], "/proc"),
     (["optimise", str(REPO / "optimisation" / "opt1.toml"), "-o", "opt.txt"], ".json"),
     (["optimise", str(REPO / "optimisation" / "opt1.toml"), "-o", "afile/opt.json"], "is a file"),
+    # a --problem that did not produce the design (its band would be silently ignored)
+    (["robustness", REF, "--problem", str(REPO / "optimisation" / "opt1.toml"), "-o", "r"], "does not write"),
     # not text, degenerate geometry
     (["make-templates", REF, "--device", "binary.toml", "-o", "t"], "UTF-8"),
     (["simulate", REF, "--irregularity", "binary.csv", "-o", "s"], "UTF-8"),

@@ -195,10 +195,11 @@ def calibrate(images, target: Target, device, *, max_rms_mm: float = 0.1,
     R, t, r, use = fit_pose(rays[::max(1, len(rays) // 1500)], target, R0, t0)
     inl = r < 0.5  # soft-L1 leaves outliers in the residuals: the RMS is of the inliers
     rms = float(np.sqrt(np.mean(r[inl] ** 2))) if inl.any() else np.inf
-    if not np.isfinite(rms) or rms > max_rms_mm or inl.mean() < 0.8:
+    share = float(inl.mean()) if len(inl) else 0.0  # no point off the target's corners: none fits
+    if not np.isfinite(rms) or rms > max_rms_mm or share < 0.8:
         raise CalibrationError(
-            f"calibration not trustworthy: {100 * inl.mean():.0f} % of the points within 0.5 mm "
-            f"of the target, RMS {rms:.3f} mm (need {max_rms_mm} mm): check the --target file, "
+            f"calibration not trustworthy: {100 * share:.0f} % of the points within 0.5 mm "
+            f"of the target, RMS {rms:.3f} mm (need {max_rms_mm} mm; inf: no point fits): check the --target file, "
             "that the target stands on the device's feet, and that --device is close (10 mm, 5 deg)")
     f = device_fields(R, t)
     rec = {"target": target.name, "images": len(images), "points": int(inl.sum()),

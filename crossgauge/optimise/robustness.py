@@ -43,24 +43,31 @@ __all__ = ["robustness", "design_band"]
 def design_band(path, name, band_mm=None, problems=()):
     """The fatigue band (lo, hi) mm from TP of the design file `path` named `name`, or
     None (module docstring)."""
-    import tomllib
-
     from crossgauge.optimise.problem import load_problem
 
     if band_mm and name in band_mm:
         return tuple(float(v) for v in band_mm[name])
     target = Path(path).resolve()
     for p in list(problems) + sorted(target.parent.glob("*.toml")):
-        try:  # a cheap look at its output first: only the producing problem is validated
-            raw = tomllib.loads(Path(p).read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
-            if p in problems:
-                raise CrossgaugeError(f"problem file {p} cannot be read as TOML: fix it or leave it out") from None
-            continue
-        out = raw.get("output", f"{raw.get('name', Path(p).stem)}.json")
-        if isinstance(out, str) and (Path(p).resolve().parent / out).resolve() == target:
+        if problem_output(p, must=p in problems) == target:  # only the producing problem is validated
             return load_problem(p).band
     return None
+
+
+def problem_output(p, must: bool = False):
+    """The design file (resolved) a problem file writes (its `output`, else <name>.json
+    beside it), from a cheap look at its TOML; None for a file that cannot be read (must:
+    a one-line error instead)."""
+    import tomllib
+
+    try:
+        raw = tomllib.loads(Path(p).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        if must:
+            raise CrossgaugeError(f"problem file {p} cannot be read as TOML: fix it or leave it out") from None
+        return None
+    out = raw.get("output", f"{raw.get('name', Path(p).stem)}.json")
+    return (Path(p).resolve().parent / out).resolve() if isinstance(out, str) else None
 
 
 def _grid():
@@ -149,6 +156,11 @@ def robustness(design_paths: list, out_dir, wheels=("S1002", "HIT-standin"),
     names = [d.name for d in designs]
     if len(set(names)) != len(names):
         raise CrossgaugeError(f"two designs share a name ({names}): give each design once")
+    targets = {Path(p).resolve() for p in design_paths}
+    for p in problems:  # a --problem that writes none of the designs would be ignored
+        if problem_output(p, must=True) not in targets:
+            raise CrossgaugeError(f"problem file {p} does not write any of the designs given (its output: "
+                                  f"{problem_output(p)}): give the problem that produced the design")
     bands = {d.name: design_band(p, d.name, band_mm, problems) for d, p in zip(designs, design_paths)}
     sc = load_scenario(None).with_(speed=float(speed_kmh) / 3.6)
     rows, first_p = [], {}
