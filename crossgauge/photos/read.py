@@ -59,11 +59,10 @@ COLUMN_MM = 0.5  # lateral step of the band profiles, at most: 2 per compare bin
 SAMPLE_MM = 0.04  # step along a profile: a third of a pixel at 0.12 mm/px
 ABOVE_MM = 1.5  # profile from this far above the template's edge ...
 BELOW_MM = 4.0  # ... to this far below it: the deepest void read
-# band ends: the edge steps up to a bridge there, 2 mm or more (make-templates), above the
-# profile's ABOVE_MM, so beyond the step a profile sees no plate, only the plate's level
-# dimmed, which its fitted level takes up; within a few blurs of the step the blur's share
-# beyond it shifts the edge seen by the step's slope. Band profiles keep the larger of
-# END_CLEAR_MM and END_CLEAR_SIGMAS blurs clear (at 2.5 sigma 0.6 % of the blur lies beyond)
+# band ends: the edge steps up to a bridge there, and a profile within a few blurs of the
+# step sees the plate beyond it too. Band profiles keep the larger of END_CLEAR_MM and
+# END_CLEAR_SIGMAS blurs clear of a band's ends (at 2.5 sigma 0.6 % of the blur lies beyond
+# the step); further (1 mm before) missed the voids that run into a band's end
 END_CLEAR_MM = 0.3
 END_CLEAR_SIGMAS = 2.5
 PASS1_EVERY = 4  # pass 1 (blur and backlight, which vary slowly along the plate) every 4th column ...
@@ -364,8 +363,9 @@ def read_photo(path, manifest: dict, camera: Camera | None = None, options: Read
     if tilt > opt.max_tilt_deg:
         raise PhotoError(f"{p.name}: too oblique: the plate is seen {tilt:.0f} degrees off square "
                          f"(at most {opt.max_tilt_deg:g}): take the photo more square to the plate")
-    # profiles across the edge: pass 1 (blur, backlight) every PASS1_MM along the plate,
-    # clear of its steps; pass 2 over the bands, once the blur sets their ends' clearance
+    # profiles across the edge: pass 1 (blur, backlight) on every PASS1_EVERY-th column of
+    # the plate, clear of its steps; pass 2 over the bands, once the blur sets their ends'
+    # clearance
     edge = np.array(t["edge_mm"], dtype=float)
     y0, y1 = edge[0, 0], edge[-1, 0]
     bands = [tuple(b) for b in t["bands_mm"]]
@@ -390,7 +390,8 @@ def read_photo(path, manifest: dict, camera: Camera | None = None, options: Read
     # its slope (an edge at slope s spreads sqrt(1 + s^2) times wider along a profile)
     spread = _spread_mm_per_px(H, cam, ys, ze_design, _slope(edge, ys))
     blur = _blur_px(ys[wide], s1[wide, 0] / spread[wide])
-    sigma = float(np.median(blur(grid) * _spread_mm_per_px(H, cam, grid, _edge_height(edge, grid), _slope(edge, grid))))
+    grid_spread = _spread_mm_per_px(H, cam, grid, _edge_height(edge, grid), _slope(edge, grid))
+    sigma = float(np.median(blur(grid) * grid_spread))
     if sigma > opt.max_blur_mm:
         raise PhotoError(f"{p.name}: too blurred: the edge is spread over {sigma:.2f} mm (sigma, "
                          f"at most {opt.max_blur_mm:g}): focus on the plate's edge, hold still")
