@@ -353,6 +353,13 @@ def _read_matrix(path: Path, what: str):
                               f"give JSON [[r11,r12,r13,tx],...] or 4 lines of 4 numbers") from None
     if m.shape != (4, 4):
         raise CrossgaugeError(f"{what} {path}: has shape {m.shape}, give a 4x4 transform (mm)")
+    if not np.isfinite(m).all():
+        raise CrossgaugeError(f"{what} {path}: holds NaN or infinite numbers: give a finite 4x4 transform (mm)")
+    R = m[:3, :3]
+    if (np.abs(m[3] - [0, 0, 0, 1]).max() > 1e-9 or np.abs(R.T @ R - np.eye(3)).max() > 1e-3
+            or np.linalg.det(R) < 0):
+        raise CrossgaugeError(f"{what} {path}: not a rigid transform (its 3x3 part must be a rotation, "
+                              f"its last row 0 0 0 1): give a rotation and a shift (mm), no scaling")
     return m
 
 

@@ -28,7 +28,7 @@ LONG = "n" * 256  # one byte over NAME_MAX (255) of ext4, xfs, btrfs, tmpfs
 # (arguments, a word the message must contain). In the working folder: afile (a file),
 # adir/ (an empty folder), existing/ (a folder holding a user's notes.txt), existing.stl,
 # mine.json and plots/other_convergence.png (a user's files), empty.ply (an empty scan),
-# binary.toml/.csv/.ply (not text), points.csv and point_wheel.csv (degenerate profiles).
+# binary.toml/.csv/.ply (not text), nan_init.json and scaled_init.json (no rigid transforms), points.csv and point_wheel.csv (degenerate profiles).
 CASES = [
     # model
     (["model", REF, "-o", "/proc/crossing.stl"], "/proc"),
@@ -83,6 +83,8 @@ CASES = [
     (["compare", "empty.ply", "--design", "adir", "-o", "rep"], "--design"),
     (["compare", "empty.ply", "--design", REF, "--templates", "missing", "-o", "rep"], "--templates"),
     (["compare", "empty.ply", "--design", REF, "--init", "adir", "-o", "rep"], "--init"),
+    (["compare", "empty.ply", "--design", REF, "--init", "nan_init.json", "-o", "rep"], "NaN"),
+    (["compare", "empty.ply", "--design", REF, "--init", "scaled_init.json", "-o", "rep"], "rigid"),
     (["compare", "empty.ply", "--design", REF, "--landmarks", "missing.csv", "-o", "rep"], "--landmarks"),
     (["compare", "empty.ply", "--design", REF, "-o", "/proc/rep"], "/proc"),
     (["compare", "empty.ply", "--design", REF, "-o", "afile/rep"], "is a file"),
@@ -243,6 +245,8 @@ def workspace(tmp_path, monkeypatch):
     (tmp_path / "binary.toml").write_bytes(bytes(range(128, 256)))  # not text at all
     (tmp_path / "binary.csv").write_bytes(bytes(range(128, 256)))
     (tmp_path / "binary.ply").write_bytes(bytes(range(128, 256)))
+    (tmp_path / "nan_init.json").write_text("[[1,0,0,NaN],[0,1,0,0],[0,0,1,0],[0,0,0,1]]")
+    (tmp_path / "scaled_init.json").write_text("[[1000,0,0,0],[0,1000,0,0],[0,0,1000,0],[0,0,0,1]]")
     # a slice set whose slices are points, and a "wheel" that is one point
     (tmp_path / "points.csv").write_text("x_mm,y_mm,z_mm\n0,0,0\n0,0,0\n0,0,0\n10,0,0\n10,0,0\n10,0,0\n")
     (tmp_path / "point_wheel.csv").write_text("s_mm,f_mm\n0,0\n0,0\n0,0\n")
