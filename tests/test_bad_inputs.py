@@ -28,7 +28,7 @@ LONG = "n" * 256  # one byte over NAME_MAX (255) of ext4, xfs, btrfs, tmpfs
 # (arguments, a word the message must contain). In the working folder: afile (a file),
 # adir/ (an empty folder), existing/ (a folder holding a user's notes.txt), existing.stl,
 # mine.json and plots/other_convergence.png (a user's files), empty.ply (an empty scan),
-# binary.toml/.csv/.ply (not text), nan_init.json and scaled_init.json (no rigid transforms), points.csv and point_wheel.csv (degenerate profiles).
+# binary.toml/.csv/.ply (not text), nan_init.json and scaled_init.json (no rigid transforms), half.jpg (a photo cut short), points.csv and point_wheel.csv (degenerate profiles).
 CASES = [
     # model
     (["model", REF, "-o", "/proc/crossing.stl"], "/proc"),
@@ -159,6 +159,7 @@ CASES = [
     (["make-templates", REF, "--device", "binary.toml", "-o", "t"], "UTF-8"),
     (["simulate", REF, "--irregularity", "binary.csv", "-o", "s"], "UTF-8"),
     (["compare", "binary.ply", "--design", REF, "-o", "c"], "not a PLY file"),
+    (["read-photos", "half.jpg", "--templates", str(REPO / "templates" / "opt1"), "-o", "r"], "end early"),
     (["model", "points.csv", "-o", "p.stl"], "spans 0 mm"),
     (["simulate", "points.csv", "-o", "s"], "spans 0 mm"),
     (["simulate", REF, "--wheel", "point_wheel.csv", "-o", "s"], "taping line"),
@@ -245,6 +246,8 @@ def workspace(tmp_path, monkeypatch):
     (tmp_path / "binary.toml").write_bytes(bytes(range(128, 256)))  # not text at all
     (tmp_path / "binary.csv").write_bytes(bytes(range(128, 256)))
     (tmp_path / "binary.ply").write_bytes(bytes(range(128, 256)))
+    photo = REPO / "samples" / "photos" / "T06.jpg"
+    (tmp_path / "half.jpg").write_bytes(photo.read_bytes()[: photo.stat().st_size // 2])  # a copy cut short
     (tmp_path / "nan_init.json").write_text("[[1,0,0,NaN],[0,1,0,0],[0,0,1,0],[0,0,0,1]]")
     (tmp_path / "scaled_init.json").write_text("[[1000,0,0,0],[0,1000,0,0],[0,0,1000,0],[0,0,0,1]]")
     # a slice set whose slices are points, and a "wheel" that is one point

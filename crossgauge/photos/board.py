@@ -64,14 +64,18 @@ def calibrate(photos, square_mm: float = SQUARE_MM, progress=None):
     ChArUco corners; k1, k2, p1, p2, k3)."""
     import cv2
 
-    from .camera import Camera, CalibrationError
+    from ..errors import CrossgaugeError
+    from .camera import Camera, CalibrationError, read_grey
 
     say = progress or (lambda m: None)
     board = charuco_board(square_mm, MARKER_MM * square_mm / SQUARE_MM)
     det = cv2.aruco.CharucoDetector(board)
     objs, imgs, used, size = [], [], [], None
     for ph in photos:
-        gray = cv2.imread(str(ph), cv2.IMREAD_GRAYSCALE)
+        try:
+            gray = read_grey(ph)
+        except CrossgaugeError as err:
+            raise CalibrationError(str(err)) from None
         if gray is None:
             raise CalibrationError(f"{Path(ph).name}: not a readable image: give JPEG or PNG photos")
         if size is not None and gray.shape[::-1] != size:

@@ -77,6 +77,35 @@ def phone_camera(width: int = 4000, height: int = 3000, focal_35mm: float = 26.0
     return Camera(width, height, f, f, (width - 1) / 2.0, (height - 1) / 2.0, tuple(float(v) for v in dist))
 
 
+def read_grey(path) -> np.ndarray | None:
+    """A photo as 8-bit grey levels (cv2.imread), None when OpenCV cannot decode it.
+    Raises CrossgaugeError for a JPEG whose data end early (a truncated or half-copied
+    file): libjpeg then says so on the process's stderr and OpenCV returns the image
+    padded grey; its message is caught here (the file descriptor, as libjpeg writes to it
+    from C) and turned into the reason, so that nothing precedes the one-line error."""
+    import os
+    import sys
+    import tempfile
+
+    import cv2
+
+    with tempfile.TemporaryFile() as said:
+        sys.stderr.flush()
+        saved = os.dup(2)
+        os.dup2(said.fileno(), 2)
+        try:
+            grey = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+        said.seek(0)
+        text = said.read().decode("utf-8", errors="replace")
+    if "Premature end" in text or "Corrupt JPEG" in text:
+        raise CrossgaugeError(f"{Path(path).name}: the JPEG data end early or are corrupt (a truncated "
+                              "or partly copied file): copy the photo from the camera again")
+    return grey
+
+
 def load_calibration(path) -> Camera:
     p = Path(path)
     try:

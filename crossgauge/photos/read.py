@@ -50,7 +50,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import CrossgaugeError
-from .camera import Camera, phone_camera
+from .camera import Camera, phone_camera, read_grey
 from .markers import (DICTIONARY, MARKERS_PER_PLATE, PACKAGE_BASE, PACKAGE_DICTIONARY, aruco_dictionary,
                       template_of)
 from .render import VOID_FLOOR_MM, band_voids
@@ -323,11 +323,12 @@ def _signed_gap_rss(I, z, c0, sigma, G, kappa, qn, iters=3):
 
 def read_photo(path, manifest: dict, camera: Camera | None = None, options: ReadOptions | None = None) -> PhotoReading:
     """Read one photo against a template package's manifest (parsed manifest.json)."""
-    import cv2
-
     opt = options or ReadOptions()
     p = Path(path)
-    gray = cv2.imread(str(p), cv2.IMREAD_GRAYSCALE)
+    try:
+        gray = read_grey(p)
+    except CrossgaugeError as err:
+        raise PhotoError(str(err)) from None
     if gray is None:
         raise PhotoError(f"{p.name}: not a readable image: give a JPEG or PNG photo")
     found = _detect(gray)
