@@ -70,6 +70,24 @@ def test_voids_per_station_within_0_1_mm_and_widths_within_1_mm(shots, tmp_path,
     assert {p.name for p in out.glob("T*_annotated.jpg")} == {f"{t}_annotated.jpg" for t in truths}
 
 
+def test_a_blurred_photo_is_read_with_a_warning(shots, tmp_path, crossing):
+    """Edge blur past photos.read.SHARP_SIGMA_MM (here 1.6 px on a 3 MP photo, about 0.3 mm
+    on the plate, under the 0.35 mm refusal) is read, with a warning in photos.json; the
+    sharper photos are not warned about."""
+    from crossgauge.photos.camera import phone_camera
+    from crossgauge.photos.read import SHARP_SIGMA_MM, read_photos
+    from crossgauge.photos.render import synth_photos
+
+    synth_photos(crossing, TPL, tmp_path / "soft", wear=WEAR, templates=["T06"],
+                 camera=phone_camera(2000, 1500), tilt_deg=10.0, seed=8, blur_px=1.6)
+    res = read_photos([tmp_path / "soft" / "T06.jpg"], TPL, tmp_path / "out")
+    ph = res["photos"][0]
+    assert ph["blur_sigma_mm"] > SHARP_SIGMA_MM and "may be false" in ph["warnings"][0]
+    root, truths = shots
+    sharp = read_photos([root / "small" / "T03.jpg"], TPL, tmp_path / "out2")["photos"][0]
+    assert sharp["blur_sigma_mm"] < SHARP_SIGMA_MM and sharp["warnings"] == []
+
+
 def _refused(photo, manifest, word, **opt):
     from crossgauge.photos.read import PhotoError, ReadOptions, read_photo
 

@@ -46,6 +46,8 @@ def read_photos_cmd(
                       compare_options=CompareOptions(void_tol_mm=void_tol), force=force,
                       progress=_progress())
     for ph in res["photos"]:
+        for w in ph["warnings"]:
+            typer.echo(f"{ph['photo']}: warning: {w}", err=True)
         worst = max((b for b in ph["bands"] if b["void_depth_mm"] is not None),
                     key=lambda b: b["void_depth_mm"], default=None)
         if worst:

@@ -78,6 +78,11 @@ SMOOTH_PROFILES = 5  # running median along the edge: 2 mm at COLUMN_MM, a fifth
 # noise), so the floor, not the scatter, is what keeps them from reading as voids
 VOID_K = 3.0
 BLUR_TREND_MM = 20.0  # wide gaps over less than this (a tenth of a plate) give the blur no slope
+#: mm, the edge blur (sigma on the plate, camera blur times scale) up to which shallow voids
+#: read true: 12 MP at 1.2 px gives 0.11-0.16 mm; at about 0.20 mm (1.8 px, or a 3 MP photo)
+#: false voids of 0.14-0.26 mm appear (README, limits of a photo): such photos are read
+#: with a warning
+SHARP_SIGMA_MM = 0.18
 UNRESOLVED = 1.2  # gaps below this many blur sigmas are read as a signed squared gap (_signed_gap_rss)
 MIN_MARKERS = 3  # of 4: three give 12 corners, the homography's 8 unknowns with margin
 
@@ -794,8 +799,12 @@ def read_photos(photos, manifest_path, out_dir, *, design=None, calibration=None
             rows.append(f"{name},{t['x_mm']},design")
             bands = reading_bands(r, (options or ReadOptions()).void_k)
             annotate(ph, r, r.H, r.camera, bands, stage / f"{t['id']}_annotated.jpg")
+            coarse = r.info["blur_sigma_mm"] > SHARP_SIGMA_MM
             summary.append({**r.info, "x_mm": t["x_mm"], "bands": bands,
-                            "void_floor_mm": VOID_FLOOR_MM})
+                            "void_floor_mm": VOID_FLOOR_MM,
+                            "warnings": [f"edge blur sigma {r.info['blur_sigma_mm']:.2f} mm over "
+                                         f"{SHARP_SIGMA_MM} mm: voids under 0.25 mm may be false "
+                                         "(README, limits of a photo)"] if coarse else []})
         atomic_write_text(prof_dir / "stations.csv", "\n".join(rows) + "\n")
         say("stations and report")
         report = compare(prof_dir, crossing, stage / "report", templates_manifest=mp,
