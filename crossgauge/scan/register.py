@@ -261,8 +261,10 @@ def register(points: np.ndarray, surf, *, init: np.ndarray | None = None,
     if not np.isfinite(unc) or unc > max_uncertainty_mm:
         raise RegistrationError(
             f"registration not trustworthy: the scan does not fix the crossing's position "
-            f"(uncertainty {unc:.3f} mm > {max_uncertainty_mm} mm; scan the nose tip and "
-            f"the wing rails' flare): {HELP}")
+            f"(uncertainty {unc:.3f} mm > {max_uncertainty_mm} mm from {int(inl.sum())} points "
+            f"scattered by {rmse:.3f} mm about the design: the uncertainty falls with the "
+            f"scatter and as 1/sqrt of the points; scan more densely or with less noise, and "
+            f"the nose tip and the wing rails' flare): {HELP}")
     return reg
 
 
