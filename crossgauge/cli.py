@@ -456,6 +456,8 @@ def compare_cmd(
     from .scan.report import terminal_line
 
     typer.echo(terminal_line(report, out))
+    for w in report.get("warnings", []):
+        typer.echo(f"warning: {w}", err=True)
     if not report["summary"]["within_tolerance"]:
         raise typer.Exit(1)
 

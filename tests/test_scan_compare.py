@@ -223,6 +223,20 @@ def test_target_differs_reachability(ref, tmp_path):
     assert higher.nose_height(x_grind) < ref.nose_height(x_grind)
 
 
+def test_a_scan_well_above_its_design_is_warned_of(ref, results, tmp_path):
+    """Wear only removes material: the as-built ref crossing against a target whose nose is
+    2 mm lower at sections 3 (x1 - 2) stands over 1 mm above it on more than 2 % of the
+    running surface, and the report warns to check --design; against ref itself, as
+    designed or worn, it does not."""
+    d = ref.design
+    x1, x2, x3, x4 = d.variables
+    lower = ParametricCrossing(d.with_variables(x1 - 2.0, x2, x3, x4, name="lower"))
+    rep = compare(SAMPLES / "ref_as_designed.ply", lower, tmp_path / "lo", options=FAST)
+    assert len(rep["warnings"]) == 1 and "check --design" in rep["warnings"][0], rep["warnings"]
+    for name in ("ref_as_designed.ply", "ref_worn.ply"):
+        assert results[name][0]["warnings"] == [], name
+
+
 def _no_leftovers(tmp_path, names):
     left = [p.name for p in tmp_path.iterdir() if any(n in p.name for n in names)]
     assert not left, left

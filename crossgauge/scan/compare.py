@@ -400,6 +400,7 @@ def compare(scan_path, crossing, out_dir, templates_manifest=None, options=None,
         "options": {k: v for k, v in asdict(opt).items() if k not in ("init", "landmarks")},
         "stations": st_out,
         "coverage": _coverage(st_out, maps),
+        "warnings": _design_mismatch(maps, crossing.name),
         "height_difference": _height_difference(crossing, maps),
         "summary": {
             "grind_volume_mm3": round(vol["grind_volume_mm3"], 2),
@@ -462,6 +463,30 @@ def _coverage(st_out, maps) -> dict:
             "stations_not_covered": [s["id"] for s in st_out if not s["covered"]],
             "map_cells_measured": int(np.isfinite(maps.dz).sum()),
             "map_cells_running_surface": int(maps.running.sum())}
+
+
+#: mm and share: wear only takes material away, so a running surface standing more than
+#: MISMATCH_ABOVE_MM above the design over more than MISMATCH_ABOVE_SHARE of what was
+#: measured (2 % of a 1:15 crossing's scanned running surface is about 8000 mm^2, e.g.
+#: 200 x 40 mm) is likely another design, or an unground weld build-up: a warning, not a
+#: refusal. (An opt1 crossing compared with ref: 6.8 % above 1 mm; with opt1 itself and the
+#: shipped worn scan with ref: none.)
+MISMATCH_ABOVE_MM = 1.0
+MISMATCH_ABOVE_SHARE = 0.02
+
+
+def _design_mismatch(maps, design_name: str) -> list:
+    """Warnings (strings) when the scan stands well above the design over much of its
+    running surface (MISMATCH_ABOVE_MM, MISMATCH_ABOVE_SHARE)."""
+    dz = maps.dz_smooth[maps.running & np.isfinite(maps.dz_smooth)]
+    if not len(dz):
+        return []
+    share = float(np.mean(dz > MISMATCH_ABOVE_MM))
+    if share <= MISMATCH_ABOVE_SHARE:
+        return []
+    return [f"{100 * share:.0f} % of the measured running surface stands more than "
+            f"{MISMATCH_ABOVE_MM:g} mm above design {design_name!r}: wear does not add material; "
+            "unless the crossing was built up by welding, check --design before grinding"]
 
 
 def _within_tolerance(st_out, opt) -> bool:

@@ -453,6 +453,8 @@ def _scan_details(report) -> list[list[str]]:
                          f"{100 * cov['map_cells_measured'] / cov['map_cells_running_surface']:.0f} % "
                          f"({cov['map_cells_measured']} of {cov['map_cells_running_surface']} map "
                          "cells; grey on the plan view: not covered by the scan)"])
+    for w in report.get("warnings", []):
+        rows.append(["WARNING", w])
     return rows
 
 
