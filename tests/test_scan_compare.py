@@ -328,6 +328,9 @@ def test_readers_formats_and_far_origin(ref, tmp_path):
     T[:3, 3] = [4.0e8, -3.0e8, 1.2e5]
     kw = dict(wear=[], line_mm=4.0, point_mm=1.0, x_range=(-700, 1300), seed=3)
     truth = synth_scan(ref, tmp_path / "far.ply", pose=T, units="m", **kw)
+    # a user opening the file sees its unit in the header (it said millimetres before)
+    head = (tmp_path / "far.ply").read_bytes().split(b"end_header")[0].decode()
+    assert "comment crossgauge scan, coordinates in metres" in head
     rep = compare(tmp_path / "far.ply", ref, tmp_path / "far", options=FAST)
     disp, ang = pose_error(np.array(rep["registration"]["transform_scan_to_design_mm"]),
                            np.array(truth["pose_design_to_scan_mm"]), design_surface(ref))

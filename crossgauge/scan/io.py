@@ -502,9 +502,10 @@ def is_profile_set(path) -> bool:
 
 # --- writers ---
 def write_ply(points: np.ndarray, *, normals=None, colours=None, scalars: dict | None = None,
-              binary: bool = True, double: bool = True) -> bytes:
+              binary: bool = True, double: bool = True, units: str = "mm") -> bytes:
     """PLY bytes of points (n, 3); normals (n, 3); colours (n, 3) uint8; scalars: name ->
-    (n,) float32 (CloudCompare shows `scalar_*` properties as scalar fields)."""
+    (n,) float32 (CloudCompare shows `scalar_*` properties as scalar fields); units: the
+    points' unit (UNIT_NAMES), named in the header's comment."""
     n = len(points)
     ft = "double" if double else "float"
     dt = "<f8" if double else "<f4"
@@ -525,7 +526,7 @@ def write_ply(points: np.ndarray, *, normals=None, colours=None, scalars: dict |
         rec[name] = v
     names = {"<f8": "double", "<f4": "float", "u1": "uchar"}
     head = ["ply", f"format {'binary_little_endian' if binary else 'ascii'} 1.0",
-            "comment crossgauge scan, millimetres unless stated", f"element vertex {n}"]
+            f"comment crossgauge scan, coordinates in {UNIT_NAMES[units]}", f"element vertex {n}"]
     head += [f"property {names[t] if t != dt else ft} {nm}" for nm, t in fields]
     head.append("end_header")
     hb = ("\n".join(head) + "\n").encode("ascii")
@@ -574,12 +575,13 @@ def _write_pcd(points, normals, colours, binary: bool, double: bool, intensity=N
 
 
 def write_points(suffix: str, points: np.ndarray, *, normals=None, colours=None,
-                 binary: bool = True, double: bool = True, intensity=None) -> bytes:
+                 binary: bool = True, double: bool = True, intensity=None, units: str = "mm") -> bytes:
     """Bytes of a scan file of type `suffix` (.ply .pcd .xyz .pts .csv); intensity (n,)
-    float32 or None (a PLY/PCD property, or the 4th column of the text formats)."""
+    float32 or None (a PLY/PCD property, or the 4th column of the text formats); units:
+    the points' unit, named in a PLY's header (the other formats have no place for it)."""
     if suffix == ".ply":
         return write_ply(points, normals=normals, colours=colours, binary=binary, double=double,
-                         scalars={"intensity": intensity} if intensity is not None else None)
+                         scalars={"intensity": intensity} if intensity is not None else None, units=units)
     if suffix == ".pcd":
         return _write_pcd(points, normals, colours, binary, double, intensity)
     buf = _io.StringIO()

@@ -301,7 +301,7 @@ def synth_scan(crossing, out_path, *, wear=None, pose="random", units: str = "mm
     rgb = np.repeat(intensity.astype(np.uint8)[:, None], 3, axis=1) if colours else None
     data = write_points(out_path.suffix.lower(), scan, normals=nor if normals else None,
                         colours=rgb, binary=binary, double=double,
-                        intensity=intensity.astype(np.float32) if want_intensity else None)
+                        intensity=intensity.astype(np.float32) if want_intensity else None, units=units)
     view = ({"tilt_deg": camera_tilt_deg, "scene": scene, "seed": seed, "x_range": x_range}
             if scene is not None or x_range is not None else None)
     truth = {
