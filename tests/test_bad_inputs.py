@@ -59,6 +59,7 @@ CASES = [
     (["contact", "--rail", "54E1", "--y", "1000"], "--y"),
     (["contact", "--rail", "54E1", "--load", "0"], "--load"),
     (["contact", "--rail", "54E1", "--load", "nan"], "--load"),
+    (["contact", "--rail", "54E1", "--load", "1e12"], "wheel load in N"),
     (["contact", "--rail", "54E1", "--normal", "kalker"], "--normal"),
     (["contact", "--rail", "adir"], "folder"),
     (["contact", "--rail", "missing.json"], "missing.json"),

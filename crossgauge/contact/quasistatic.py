@@ -197,7 +197,11 @@ def quasistatic_contact(rail, wheel, x_mm, y_mm, load_n, r0=460.0, e_modulus=210
     while vertical(z_hi - span) < load:
         span *= 2.0
         if span > 1e3:
-            raise ContactSearchError("no equilibrium found: the contact stiffness is too low; check the profiles")
+            # no approach up to 1 m carries it: a load no wheel has, or a contact law of
+            # almost no stiffness (profiles that barely touch)
+            raise ContactSearchError(
+                f"load {load:.6g} N: the contact carries it at no approach up to {span / 2:.0f} mm; give a "
+                "wheel load in N (a static one is 50 000-125 000 N) or check the profiles")
     z = brentq(lambda zz: vertical(zz) - load, z_hi - span, z_hi, xtol=1e-12, rtol=1e-14)
     n, a, b, p0 = (np.zeros(len(pts)) for _ in range(4))
     if normal == "bem":
