@@ -690,15 +690,19 @@ def _shown(path: Path, out: Path) -> str:
 
 
 def _bar(label: str):
-    """A rich progress bar as a callable(done, total), shown on stderr."""
+    """A rich progress bar as a callable(done, total), shown on stderr when it is a
+    terminal (elsewhere rich draws no bar, only a blank line when it stops)."""
     from rich.console import Console
     from rich.progress import Progress
 
     state = {}
+    console = Console(stderr=True)
 
     def update(done, total):
+        if not console.is_terminal:
+            return
         if "p" not in state:
-            state["p"] = Progress(transient=True, console=Console(stderr=True))
+            state["p"] = Progress(transient=True, console=console)
             state["p"].start()
             state["task"] = state["p"].add_task(label, total=total)
         p = state["p"]

@@ -214,3 +214,11 @@ def test_package_data_patterns_ship_every_default_file():
         assert f.resolve() in shipped_files, f
     for src in pkg.rglob("*.py"):
         assert "parents[2]" not in src.read_text(), src
+
+
+def test_simulate_writes_nothing_on_stderr_when_it_is_not_a_terminal(tmp_path, cli):
+    # a progress bar is for a terminal: on a pipe or a log file rich drew none, only a
+    # blank line when it stopped
+    r = cli("simulate", REF, "-o", tmp_path / "sim")
+    assert r.returncode == 0, r.stderr
+    assert r.stderr == "" and "fatigue zone" in r.stdout
