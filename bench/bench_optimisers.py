@@ -5,9 +5,9 @@ optimise --method`` runs): one evaluation = f and every g at one x (a simulation
 once. Peers: COBYQA, COBYLA, SLSQP (finite differences), Nelder-Mead, Powell (exact L1
 penalty) and differential evolution (population 5n, penalty), their settings in
 ``PeerOptions``. MAM: the current defaults (separable quadratic form, 2-sigma noise
-margin, fit-region points re-used after a good approximation), ``MAM-asm`` the same with
-the regression assembly of forms, ``MAM-grow`` the same with ``fit_grow=4`` (the fit
-region grown after a good approximation, MAMOptions.fit_grow), ``MAM-old`` the forms
+margin, fit-region points re-used and the fit region grown after a good approximation),
+``MAM-asm`` the same with the regression assembly of forms, ``MAM-nogrow`` the same with
+``fit_grow=1`` (the fit region not grown, MAMOptions.fit_grow), ``MAM-old`` the forms
 without the separable quadratic, no margin, no re-use (the shipped opt1/opt2 path).
 
 Measures, per run (from its history):
@@ -60,7 +60,7 @@ from _machine import versions as library_versions  # noqa: E402  (bench/ is the 
 SEEDS = (0, 1, 2)
 FEAS_TRUE = 5e-3
 BUDGETS = (50, 100)
-METHODS = ("MAM", "MAM-asm", "MAM-grow", "MAM-old", "cobyqa", "cobyla", "slsqp", "nelder-mead", "powell",
+METHODS = ("MAM", "MAM-asm", "MAM-nogrow", "MAM-old", "cobyqa", "cobyla", "slsqp", "nelder-mead", "powell",
            "differential-evolution")
 PEERS = tuple(m for m in METHODS if not m.startswith("MAM"))
 
@@ -108,8 +108,8 @@ def options(method, budget, seed, base=None):
             base.setdefault("reuse_error", 0.0)
         if method == "MAM-asm":
             base["assembly"] = True
-        if method == "MAM-grow":
-            base["fit_grow"] = 4.0
+        if method == "MAM-nogrow":
+            base["fit_grow"] = 1.0
         return MAMOptions(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in base.items()})
     names = PeerOptions.__dataclass_fields__
     return PeerOptions(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in base.items() if k in names})
@@ -238,7 +238,7 @@ def run_crossing(task):
 
 def crossing(budget, workers):
     t0 = time.time()
-    tasks = [(p, m, budget) for p in ("opt1", "opt2") for m in METHODS if m not in ("MAM-asm", "MAM-grow")]
+    tasks = [(p, m, budget) for p in ("opt1", "opt2") for m in METHODS if m not in ("MAM-asm", "MAM-nogrow")]
     out = []
     with ProcessPoolExecutor(workers) as ex:
         for k, o in enumerate(ex.map(run_crossing, tasks, chunksize=1)):

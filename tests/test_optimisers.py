@@ -13,7 +13,7 @@ from crossgauge.errors import CrossgaugeError
 from crossgauge.optimise.approximation import fit_response, positive_map
 from crossgauge.optimise.mam import MAMOptions
 from crossgauge.optimise.methods import METHODS, PeerOptions, minimize
-from crossgauge.optimise.testproblems import Branin, Hartmann, RosenSuzuki, WeldedBeam
+from crossgauge.optimise.testproblems import Branin, Hartmann, ReciprocalSum, RosenSuzuki, WeldedBeam
 
 
 def test_separable_form_recovers_an_exact_separable_quadratic():
@@ -83,6 +83,19 @@ def test_noise_margin_keeps_the_returned_point_truly_feasible_and_fun_unbiased()
         assert abs(r.fun - p.exact(r.x)) < 3 * sigma
         assert r.noise["f"] == pytest.approx(sigma, rel=0.6)  # estimated from the residuals
         assert r.fun_evaluated == pytest.approx(p(r.x), rel=1e-11)  # as recorded (12 digits)
+
+
+def test_returned_point_is_truly_feasible_when_many_noisy_points_crowd_the_constraint():
+    # min sum x_i subject to mean(1/x_i) <= 1 (8-D, noise 1e-3 on g): x* = 1, f* = 8 by the
+    # AM-HM inequality. Run to its budget, MAM ends with many points whose observed g sits
+    # within the noise of 1: the one of lowest f is the one its noise flattered (seed 1's
+    # observed 0.9989 was truly 1.0012 when only the observed g kept the margin). The
+    # returned point must hold the true constraint to feas_tol, within 1 % of f*.
+    for seed in (1, 4):
+        p = ReciprocalSum(8, noise=1e-3, seed=seed)
+        r = minimize(p, p.x0, p.bounds, p.constraints, method="mam", options=MAMOptions(max_evals=200, seed=seed))
+        assert np.max(p.exact_constraints(r.x)) <= 1 + 1e-3, seed
+        assert abs(p.exact(r.x) - 8.0) <= 0.01 * 8.0, seed
 
 
 def test_zero_margin_and_evaluated_fun_are_the_plain_rule():

@@ -124,22 +124,26 @@ class MAMOptions:
     """Earlier points within the box scaled by this factor about its centre (per variable,
     >= 1) are fitted and count towards the plan: fewer new points per move (noisy
     Rosenbrock 1e-3: 139 -> 80 evaluations to 1 %, with quality_bad 1.0)."""
-    fit_grow: float = 1.0
+    fit_grow: float = 4.0
     """After a good approximation (the re-use of reuse_error), while the fit region holds
     fewer than the plan's max(n + 2, ceil(plan_factor (n + 1))) points, it is doubled, up
     to fit_region x fit_grow (box-side units), so that earlier points further out are
     fitted and counted instead of new plan points: after a shrink or a move the 3-box
     region often held 5-7 of the 17 points the cantilever's plan wants, and 10 new points
     were evaluated where the forms (multiplicative stresses and deflection) were known to
-    predict well. 1: no growth (the old path, bit-identical). Why 1, not 4 (evaluations
-    to 1 % as bench/bench_optimisers.py measures them, seeds 0-9; the bench's own seeds
-    0-2 and its 'MAM-grow' column in brackets): 4 takes the noisy cantilever 10-D from a
-    median of 70 to 52 (68/71/64 -> 52/60/55; fit_grow 2: 59, 8: 58; with reuse_error 0.5
-    as well 41, but Hartmann-6 42 -> 46), the welded beam 1e-2 from 5 of 10 seeds reached
-    to 6 (median 68), leaves Hartmann-6, Rosen-Suzuki 1e-2 and the reciprocal sum
-    unchanged (medians 42, 18, 18), but makes the welded beam 1e-3 slower in 4 of 10 seeds
-    by 1-4 evaluations (median 20 -> 22, seed 2 18 -> 22): a trade-off, not a free gain,
-    so it is opt-in.
+    predict well. 1: no growth (the earlier path, bit-identical). Why 4 (evaluations to
+    1 % as bench/bench_optimisers.py measures them, seeds 0-9; the bench's own seeds 0-2
+    and its 'MAM-nogrow' column in brackets): 4 takes the noisy cantilever 10-D, a
+    benchmark problem, from a median of 70 to 52 (68/71/64 -> 52/60/55; COBYLA, the best
+    peer, 45/43/42: 1.58x -> 1.28x; fit_grow 2: 59, 8: 58; with reuse_error 0.5 as well
+    41, but Hartmann-6 42 -> 46), the welded beam 1e-2 from 5 of 10 seeds reached to 6
+    (median 68), leaves Hartmann-6, Rosen-Suzuki 1e-2 and the reciprocal sum unchanged
+    (medians 42, 18, 18), and costs the welded beam 1e-3 1-4 evaluations in 4 of 10
+    seeds (median 20 -> 22, seed 2 18 -> 22; still a third of the best peer's, COBYQA
+    45-70): the cantilever's gain is the larger. The shipped opt1/opt2 files pin
+    reuse_error = 0, hence no growth: their runs are unchanged. What keeps the cantilever
+    behind COBYLA is not the noise margin (with the true noise, 1e-3 of g, as the margin's
+    sigma it takes 40/57/57) but the box's slow moves along the active constraints.
     With n <= quadratic_plan_max_n there is no re-use, hence no growth."""
     max_fit_points: int | None = None
     """Fit on at most this many fit-region points nearest to the best (None: max(8, 4(n+1)))."""
@@ -950,7 +954,7 @@ def _mam(run: _Run, x0, opts: MAMOptions, callback=None) -> MAMResult:
         k = opts.max_iter
     ib = _best_index(run, opts.feas_tol)
     noise = _noise_estimate(last_fit)
-    ib = _safe_best(run, ib, noise, opts)
+    ib = _safe_best(run, ib, noise, opts, last_fit, alpha, gamma, qbias)
     res = _result(run, ib, u0, k, status, size)
     if ib is not None:
         res.fun_evaluated = res.fun
@@ -968,32 +972,64 @@ def _noise_estimate(last_fit):
     return float(fa.noise), [float(ga.noise) for ga in gas]
 
 
-def _safe_best(run, ib, noise, opts):
+#: candidates, in order of observed f, whose constraints are predicted from their
+#: neighbours before the returned point falls back to the observed rule (_safe_best)
+SAFE_CANDIDATES = 20
+
+
+def _safe_best(run, ib, noise, opts, last_fit, alpha, gamma, qbias):
     """The best feasible point whose g_j stay noise_margin sigma_j below the feasibility
-    limit, if the plain best is not one and such a point exists (MAMOptions.noise_margin)."""
+    limit (MAMOptions.noise_margin), by its observed g_j and by the g_j predicted at it
+    from the other points about it (`_predicted`), if such a point exists.
+
+    Why the prediction too: the lowest observed f among many noisy points near an active
+    constraint is the point whose noise made its g look low; its neighbours' fit does not
+    carry that point's own noise. Measured (seeds 0-9, one BLAS thread, truly g > 1 /
+    g > 1 + feas_tol, the observed rule alone -> both): reciprocal sum 8-D 1e-3, run to
+    its budget, 6/1 -> 3/0 (the worst 1.0012 -> 1.0002); welded beam 1e-3 1/0 -> 0/0;
+    cantilever 1e-3 8/0 -> 7/0; welded beam 1e-2 0/0 and Rosen-Suzuki 1e-2 1/1 (1.0047,
+    half a sigma) either way; the objective there costs at most 0.1 % of f*. The first
+    SAFE_CANDIDATES points safe by observation are checked in order of f; where none is
+    safe by both, the observed rule stands."""
     if ib is None or noise is None or opts.noise_margin <= 0 or not run.m:
         return ib
+    if _maxg(run.records[ib]) > 1 + opts.feas_tol:
+        return ib  # no feasible point at all
     lim = 1 + opts.feas_tol - opts.noise_margin * np.asarray(noise[1], float)
 
-    def safe(i):
+    def observed_safe(i):
         r = run.records[i]
         return r["status"] == "ok" and bool(np.all(np.asarray(r["g"], float) <= lim))
 
-    if _maxg(run.records[ib]) > 1 + opts.feas_tol or safe(ib):
-        return ib
-    cands = [i for i in range(len(run.records)) if safe(i)]
-    return min(cands, key=lambda i: (run.records[i]["f"], i)) if cands else ib
+    cands = sorted((i for i in range(len(run.records)) if observed_safe(i)),
+                   key=lambda i: (run.records[i]["f"], i))
+    for i in cands[:SAFE_CANDIDATES]:
+        pred = _predicted(run, i, last_fit, opts, alpha, gamma, qbias, "g")
+        # within one cross-validation error of the margin: on a noise-free response the
+        # prediction misses by its lack of fit, which the margin (from the same tiny
+        # residuals) does not cover
+        if pred is None or bool(np.all(pred[0] <= lim + pred[1])):
+            return i
+    return cands[0] if cands else ib
 
 
 def _fitted_fun(run, ib, last_fit, opts, alpha, gamma, qbias):
     """The objective at point ib predicted from the other points about it
-    (MAMOptions.fun_estimate 'fit'): the same fit as the last iteration's (box of the final
-    size centred on ib, doubled until enough points are near, its fit-region points nearest
-    to ib, the same weights and forms), without ib itself; the evaluated f where too few
-    other points exist."""
+    (MAMOptions.fun_estimate 'fit', `_predicted`); the evaluated f where too few other
+    points exist."""
     f_eval = float(run.records[ib]["f"])
+    v = _predicted(run, ib, last_fit, opts, alpha, gamma, qbias, "f")
+    return f_eval if v is None else float(v[0][0])
+
+
+def _predicted(run, ib, last_fit, opts, alpha, gamma, qbias, what):
+    """(values, cross-validation errors), arrays of f (what 'f': one) or of every g_j (what
+    'g') at point ib predicted from the other points about it: the same fit as the last
+    iteration's (box of the final size centred on ib, doubled until enough points are near,
+    its fit-region points nearest to ib, the same weights and forms), without ib itself;
+    None where too few other points exist or a prediction is not finite."""
     if last_fit is None:
-        return f_eval
+        return None
     sz = np.array(last_fit[5], float)
     uc = run.U[ib]
     while True:  # the box doubled until 2n + 2 other points are near (the final box may be far)
@@ -1004,13 +1040,17 @@ def _fitted_fun(run, ib, last_fit, opts, alpha, gamma, qbias):
             break
         sz = np.minimum(2 * sz, 1.0)
     if len(cand) < run.n + 2:
-        return f_eval
+        return None
     max_fit = opts.max_fit_points or max(8, 4 * (run.n + 1))
     d = np.array([np.linalg.norm((run.U[i] - uc) / sz) for i in cand])
     order = np.argsort(d, kind="stable")[:max_fit]
     fit = [cand[j] for j in order]
     w = _point_weights(run, fit, d[order], opts)
-    a = fit_response(np.array([run.U[i] for i in fit]), np.array([run.records[i]["f"] for i in fit]), w,
-                     lo + sz / 2, sz, alpha, gamma, opts.forms, qbias, opts.assembly)
-    v = a(uc)
-    return float(v) if math.isfinite(v) else f_eval
+    U = np.array([run.U[i] for i in fit])
+    ys = ([np.array([run.records[i]["f"] for i in fit])] if what == "f" else
+          list(np.array([run.records[i]["g"] for i in fit], float).reshape(len(fit), run.m).T))
+    fits = [fit_response(U, y, w, lo + sz / 2, sz, alpha, gamma, opts.forms, qbias, opts.assembly) for y in ys]
+    v = np.array([a(uc) for a in fits], float)
+    if not np.all(np.isfinite(v)):
+        return None
+    return v, np.array([a.error for a in fits], float)
