@@ -82,6 +82,29 @@ def test_a_plate_of_another_package_is_refused_with_both_packages(shot, tmp_path
     assert not (tmp_path / "o").exists()
 
 
+def test_an_edited_package_is_refused_unless_ignore_integrity(shot, tmp_path, cli):
+    # the package's files checked against the SHA-256 its manifest lists, as compare does
+    import shutil
+
+    photo, _, _ = shot
+    pkg = tmp_path / "pkg"
+    shutil.copytree(TPL, pkg)
+    with open(pkg / "T05_x+0200.dxf", "a") as f:
+        f.write("999\nedited by hand\n")
+    r = cli("read-photos", photo, "--templates", pkg, "-o", tmp_path / "o")
+    line = r.stderr.strip().splitlines()[-1]
+    assert r.returncode == 2 and "T05_x+0200.dxf edited" in line and "--ignore-integrity" in line, r.stderr
+    assert not (tmp_path / "o").exists()
+    r = cli("read-photos", photo, "--templates", pkg, "-o", tmp_path / "o", "--ignore-integrity")
+    assert r.returncode in (0, 1), r.stderr
+    report = json.loads((tmp_path / "o" / "report" / "report.json").read_text())
+    assert "IGNORED" in json.dumps(report) and "T05_x+0200.dxf edited" in json.dumps(report)
+    # synth-photos draws its plates from the manifest: an edited package would not be them
+    r = cli("synth-photos", OPT1, "--templates", pkg, "--only", "T05", "-o", tmp_path / "s")
+    assert r.returncode == 2 and "T05_x+0200.dxf edited" in r.stderr, r.stderr
+    assert not (tmp_path / "s").exists()
+
+
 def test_package_markers_in_the_dxf_code_the_manifest_package(tmp_path):
     """The ENGRAVE hatches of a plate DXF (read by ezdxf), rasterised and read by
     cv2.aruco's DICT_5X5_1000: the two package markers, whose ids give the manifest's

@@ -20,6 +20,8 @@ def read_photos_cmd(
     output: Optional[Path] = typer.Option(None, "-o", "--output", help="Report folder [default: out/photos]."),
     max_tilt: float = typer.Option(40.0, "--max-tilt", help="Steepest view accepted (degrees off square)."),
     void_tol: float = typer.Option(0.5, "--void-tol", help="Largest void under a template within tolerance (mm)."),
+    ignore_integrity: bool = typer.Option(False, "--ignore-integrity",
+                                          help="Use a template package whose files differ from its manifest's SHA-256."),
     force: bool = typer.Option(False, "--force", help="Replace an earlier crossgauge output folder."),
 ):
     """Read photos of seated templates: the gap (void) under each working edge.
@@ -43,7 +45,8 @@ def read_photos_cmd(
     out = _output_dir(output or Path("out") / "photos", force)
     res = read_photos(photos, templates, out, design=design, calibration=calibration,
                       options=ReadOptions(max_tilt_deg=max_tilt),
-                      compare_options=CompareOptions(void_tol_mm=void_tol), force=force,
+                      compare_options=CompareOptions(void_tol_mm=void_tol, ignore_integrity=ignore_integrity),
+                      force=force,
                       progress=_progress())
     for ph in res["photos"]:
         for w in ph["warnings"]:
