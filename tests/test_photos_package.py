@@ -94,7 +94,7 @@ def test_an_edited_package_is_refused_unless_ignore_integrity(shot, tmp_path, cl
     r = cli("read-photos", photo, "--templates", pkg, "-o", tmp_path / "o")
     line = r.stderr.strip().splitlines()[-1]
     assert r.returncode == 2 and "T05_x+0200.dxf edited" in line and "--ignore-integrity" in line, r.stderr
-    assert not (tmp_path / "o").exists()
+    assert not (tmp_path / "o").exists() and "reading" not in r.stderr  # refused before any photo is read
     r = cli("read-photos", photo, "--templates", pkg, "-o", tmp_path / "o", "--ignore-integrity")
     assert r.returncode in (0, 1), r.stderr
     report = json.loads((tmp_path / "o" / "report" / "report.json").read_text())

@@ -759,7 +759,7 @@ def read_photos(photos, manifest_path, out_dir, *, design=None, calibration=None
 
     from .. import _json as stable_json
     from .._io import atomic_write_text, check_output_dir, staged_dir
-    from ..scan.compare import compare
+    from ..scan.compare import check_package, compare
     from .camera import load_calibration
 
     say = progress or (lambda m: None)
@@ -774,6 +774,8 @@ def read_photos(photos, manifest_path, out_dir, *, design=None, calibration=None
         raise PhotoError(f"{mp}: not a template manifest with markers: make the templates again "
                          "with make-templates (markers since crossgauge 0.1)") from None
     crossing = _design_of(manifest, mp, design)
+    # before the photos are read (about 1 s each): compare checks it again on the profile set
+    check_package(mp, manifest, bool(compare_options and compare_options.ignore_integrity))
     cam = load_calibration(calibration) if calibration is not None else None
     readings, seen = [], {}
     for ph in photos:

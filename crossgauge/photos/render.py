@@ -289,7 +289,7 @@ def synth_photos(crossing, manifest_path, out_dir, *, wear=None, templates=None,
 
     from .. import _json as stable_json
     from .._io import atomic_write_bytes, atomic_write_text, staged_dir
-    from ..scan.compare import package_integrity
+    from ..scan.compare import check_package
     from ..scan.wear import validate_wear
     from ..templates import build_plates
     from ..templates.device import Device
@@ -308,11 +308,7 @@ def synth_photos(crossing, manifest_path, out_dir, *, wear=None, templates=None,
                               f"not {crossing.name!r}: give that design's package")
     # the plates are drawn from the manifest's device: files edited since would not be
     # what the photos show (read-photos and compare refuse such a package too)
-    problems = package_integrity(mp, manifest)
-    if problems:
-        more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
-        raise PhotoSynthError(f"template package {mp.parent}: {problems[0]}{more}: make the templates "
-                              "again with make-templates")
+    check_package(mp, manifest, advice="make the templates again with make-templates")
     wear = validate_wear(wear)
     plates = build_plates(crossing, device)
     if templates:

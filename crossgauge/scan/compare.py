@@ -108,6 +108,21 @@ def package_integrity(manifest_path: Path, manifest: dict) -> list[str]:
     return problems
 
 
+INTEGRITY_ADVICE = ("the templates may not be the ones made for this design; make them again with "
+                    "make-templates, or add --ignore-integrity to go on")
+
+
+def check_package(manifest_path: Path, manifest: dict, ignore_integrity: bool = False,
+                  advice: str = INTEGRITY_ADVICE) -> list[str]:
+    """package_integrity's problems; raises TemplatesIntegrityError on the first (with
+    `advice`) unless ignore_integrity."""
+    problems = package_integrity(manifest_path, manifest)
+    if problems and not ignore_integrity:
+        more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
+        raise TemplatesIntegrityError(f"template package {manifest_path.parent}: {problems[0]}{more}: {advice}")
+    return problems
+
+
 def _stations_from(crossing, templates_manifest, ignore_integrity: bool = False):
     """([(id, x, bands)], templates note for the report) from a manifest (its parsed dict,
     its manifest.json or its package folder), or from the crossing's default device.
@@ -139,13 +154,7 @@ def _stations_from(crossing, templates_manifest, ignore_integrity: bool = False)
         if isinstance(templates_manifest, dict):
             return stations, {"source": "manifest given as data",
                               "integrity": "not checked (no package folder)"}
-        problems = package_integrity(p, man)
-        if problems and not ignore_integrity:
-            more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
-            raise TemplatesIntegrityError(
-                f"template package {p.parent}: {problems[0]}{more}: the templates may not be "
-                "the ones made for this design; make them again with make-templates, or add "
-                "--ignore-integrity to go on")
+        problems = check_package(p, man, ignore_integrity)
         note = (f"IGNORED (--ignore-integrity): {'; '.join(problems)}" if problems else
                 f"verified: all {len(man['sha256'])} files match the manifest's SHA-256")
         return stations, {"source": p.name if p.name != "manifest.json"
