@@ -80,10 +80,11 @@ class SlicedCrossing:
         if len(self.x) < 2:
             raise GeometryError(f"slice set {self.name!r} needs at least 2 slices in the range")
         for xk, p in zip(self.x, profiles):
-            if not np.ptp(np.asarray(p.y, dtype=float)) >= 2 * dy:
+            across = float(np.ptp(np.asarray(p.y, dtype=float)))
+            if not across >= 2 * dy:
                 raise GeometryError(f"slice set {self.name!r}: the slice at x = {xk:g} mm spans "
-                                    f"{np.ptp(np.asarray(p.y, dtype=float)):g} mm across: a slice is a "
-                                    "cross-section of the rails, its points spread over their width")
+                                    f"{across:g} mm across: a slice is a cross-section of the rails, "
+                                    "its points spread over their width")
         y_lo = min(float(np.min(p.y)) for p in profiles)
         y_hi = max(float(np.max(p.y)) for p in profiles)
         self.floor_z = min(float(np.min(p.z)) for p in profiles)

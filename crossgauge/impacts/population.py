@@ -371,8 +371,8 @@ def _profile_label(entry: str) -> str:
 
 def measured_wheel(entry: str):
     """The wheel Profile of a wheel_profiles entry (a file, or S1002 / HIT-standin),
-    checked: it spans the taping line (wheel_profile) and has a flange of MIN_FLANGE_HEIGHT_MM or more
-    on its flange side (S < 0). A file's profile is named by its file name and the first
+    checked: it spans the taping line (wheel_profile) and has a flange of
+    MIN_FLANGE_HEIGHT_MM or more on its flange side (S < 0). A file's profile is named by its file name and the first
     12 hex digits of the SHA-256 of its points, so that simulate's contact-table cache
     (keyed by the wheel's name) never reuses the table of another or an edited file."""
     import hashlib

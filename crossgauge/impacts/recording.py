@@ -221,7 +221,7 @@ def _read_csv(path: Path) -> Recording:
             with warnings.catch_warnings():  # a header without rows is refused below, in one line
                 warnings.simplefilter("ignore", UserWarning)
                 data = np.loadtxt(f, delimiter=",", ndmin=2, dtype=np.float64, comments="#")
-    except RecordingError:
+    except RecordingError:  # ours (a ValueError too): not to be re-worded as a bad row below
         raise
     except (OSError, EOFError, UnicodeDecodeError, gzip.BadGzipFile) as err:
         raise RecordingError(f"recording {path}: cannot read ({err}): give a CSV impact "

@@ -39,7 +39,6 @@ class ScanFormatError(CrossgaugeError):
     """A scan file is missing, empty, corrupt or of an unknown type."""
 
 
-
 def _loadtxt(src, **kw) -> np.ndarray:
     """np.loadtxt without its warning for a file of no rows: an empty scan is refused
     afterwards in one line, and the warning would come before it."""
@@ -48,6 +47,7 @@ def _loadtxt(src, **kw) -> np.ndarray:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
         return np.loadtxt(src, **kw)
+
 
 @dataclass(frozen=True)
 class Cloud:
